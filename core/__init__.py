@@ -1,0 +1,1 @@
+"""hristudy framework core."""
