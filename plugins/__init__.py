@@ -1,1 +1,3 @@
-"""Shipped plugins."""
+"""Shipped plugins, registered explicitly (like any third-party plugin, but not by entry point)."""
+
+SHIPPED: tuple[str, ...] = ()

@@ -1,0 +1,144 @@
+"""The episode loop: simulator steps, sensor readings, estimator, predictor and planner.
+
+Rates are parameters (:class:`Schedule`). Times are computed from integer step counts, so
+there is no drift from adding ``dt`` repeatedly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .components import Estimator, Planner, Predictor, Simulator
+from .record import EpisodeRecord, Recorder
+from .types import Estimate, Observation, Participant, Prediction, World
+
+__all__ = ["EpisodeStreams", "Schedule", "run_episode"]
+
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Rates and sensor imperfections of an episode.
+
+    Attributes
+    ----------
+    sensor_rate : float
+        Sensor readings per second (at most the simulator step rate).
+    control_rate : float
+        Predictor and planner calls per second (at most the simulator step rate).
+    dropout : float
+        Probability that a reading is lost (the estimator then gets ``z=None``).
+    latency : float
+        Delay between taking a reading and delivering it to the estimator (s).
+    max_time : float
+        Episode time limit (s).
+    """
+
+    sensor_rate: float = 20.0
+    control_rate: float = 2.0
+    dropout: float = 0.0
+    latency: float = 0.0
+    max_time: float = 60.0
+
+    def check(self, dt: float, where: str = "schedule") -> list[str]:
+        """Problems of this schedule for a simulator step ``dt``."""
+        problems = []
+        for key in ("sensor_rate", "control_rate"):
+            rate = getattr(self, key)
+            if rate * dt > 1 + _EPS:
+                problems.append(
+                    f"{where}.{key}: must be <= the simulator step rate {1 / dt:g} Hz, "
+                    f"got {rate:g}"
+                )
+        return problems
+
+
+@dataclass(frozen=True)
+class EpisodeStreams:
+    """The random generators of one episode, one per consumer."""
+
+    world: np.random.Generator
+    sensor: np.random.Generator
+    dropout: np.random.Generator
+    estimator: np.random.Generator
+    predictor: np.random.Generator
+    planner: np.random.Generator
+
+
+def run_episode(
+    simulator: Simulator,
+    estimator: Estimator | None,
+    predictor: Predictor | None,
+    planner: Planner,
+    schedule: Schedule,
+    participant: Participant,
+    streams: EpisodeStreams,
+    on_start: Callable[[World], object] | None = None,
+) -> EpisodeRecord:
+    """Run one episode and return its record.
+
+    Order within a simulator step: record the truth; take a reading if one is due; deliver
+    the readings whose latency has passed to the estimator (and the estimate to the
+    predictor's ``observe``); if a control step is due, predict and plan; step the simulator
+    with the current action. Until the first prediction exists (when the condition has a
+    predictor), the simulator's idle action is applied. ``on_start`` is called with the
+    world once every component is reset.
+    """
+    world = simulator.reset(rng=streams.world, sensor_rng=streams.sensor, participant=participant)
+    if estimator is not None:
+        estimator.reset(rng=streams.estimator, participant=participant, world=world)
+    if predictor is not None:
+        predictor.reset(rng=streams.predictor, participant=participant, world=world)
+    planner.reset(rng=streams.planner, participant=participant, world=world)
+    if on_start is not None:
+        on_start(world)
+
+    dt = simulator.dt
+    n_steps = int(np.floor(schedule.max_time / dt + _EPS))
+    sensor_period = 1.0 / schedule.sensor_rate
+    control_period = 1.0 / schedule.control_rate
+    dropout = schedule.dropout
+    latency = schedule.latency
+    rec = Recorder()
+    pending: deque[tuple[float, Observation]] = deque()
+    action = simulator.idle_action()
+    estimate: Estimate | None = None
+    prediction: Prediction | None = None
+    n_readings = n_controls = 0
+
+    truth = simulator.truth()
+    for i in range(n_steps + 1):
+        t = i * dt
+        rec.truths.append(truth)
+        if truth.done or i == n_steps:
+            break
+        if t + _EPS >= n_readings * sensor_period:
+            n_readings += 1
+            z: np.ndarray | None = simulator.measure()
+            if dropout and streams.dropout.random() < dropout:
+                z = None
+            pending.append((t + latency, Observation(t, z)))
+        while pending and pending[0][0] <= t + _EPS:
+            _, obs = pending.popleft()
+            rec.readings.append((obs.t, obs.z, t))
+            if estimator is not None:
+                estimate = estimator.update(obs)
+                rec.estimates.append(estimate)
+                if predictor is not None:
+                    predictor.observe(estimate)
+        if t + _EPS >= n_controls * control_period:
+            n_controls += 1
+            if predictor is not None and estimate is not None:
+                prediction = predictor.predict(estimate, t)
+                rec.predictions.append(prediction)
+            if predictor is None or prediction is not None:
+                action = planner.plan(t, truth.robot, prediction, estimate)
+            rec.actions.append((t, action))
+        simulator.step(action)
+        truth = simulator.truth()
+    return rec.finish(world, participant)

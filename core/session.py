@@ -1,0 +1,170 @@
+"""Run one session: a participant's trials under one condition, in any process.
+
+A failing component fails its session, not the study: the error and its traceback are
+returned in the :class:`SessionResult`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import seeding
+from .components import Component
+from .metrics import Metric
+from .record import EpisodeRecord
+from .registry import Plugins
+from .scheduler import EpisodeStreams, run_episode
+from .study.resolve import SessionSpec
+from .types import Participant, TrialOutcome
+
+__all__ = ["SessionResult", "run_session"]
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    """What a session produced.
+
+    Attributes
+    ----------
+    key : str
+        The session's content hash.
+    rows : list[dict]
+        One row of metric values per finished trial.
+    series : list[dict[str, np.ndarray]]
+        Time series per finished trial.
+    error : str | None
+        ``"Type: message"`` when the session failed, naming the component.
+    traceback : str
+        The failure's traceback.
+    wall_time : float
+        Seconds the session took.
+    """
+
+    key: str
+    rows: list[dict[str, float]] = field(default_factory=list)
+    series: list[dict[str, np.ndarray]] = field(default_factory=list)
+    error: str | None = None
+    traceback: str = ""
+    wall_time: float = 0.0
+
+
+def run_session(spec: SessionSpec, plugins: Plugins) -> SessionResult:
+    """Run every trial of ``spec``; never raises for a component's failure."""
+    start = time.perf_counter()
+    rows: list[dict[str, float]] = []
+    series: list[dict[str, np.ndarray]] = []
+    stage = "building components"
+    try:
+        registry = plugins.registry
+        simulator = _build(registry.get("simulator", spec.world.name), spec.world.params)
+        parts = {
+            kind: _build(registry.get(kind, choice.name), choice.params)
+            for kind, choice in spec.condition.components.items()
+        }
+        metrics: list[Metric] = [
+            _build(registry.get("metric", m.name), m.params) for m in spec.metrics
+        ]
+        planner = parts["planner"]
+        participant = Participant(
+            id=spec.participant,
+            traits=dict(spec.traits),
+            condition=spec.condition.name,
+            session_index=spec.session_index,
+        )
+        info = {"participant": spec.participant, "condition": spec.condition.name}
+        hook = plugins.pm.hook
+        for trial in range(spec.trials):
+            stage = f"trial {trial}"
+            streams = _streams(spec, trial)
+            record = run_episode(
+                simulator,
+                parts.get("estimator"),
+                parts.get("predictor"),
+                planner,
+                spec.schedule,
+                participant,
+                streams,
+                on_start=lambda world, trial=trial: hook.hristudy_episode_start(
+                    session=info, trial=trial, world=world
+                ),
+            )
+            stage = f"trial {trial} metrics"
+            values, extra_series = _metrics(metrics, record, plugins)
+            hook.hristudy_episode_end(session=info, trial=trial, record=record, metrics=values)
+            rows.append(values)
+            series.append(record.arrays() | extra_series)
+            if planner.learns:
+                stage = f"trial {trial} learning"
+                planner.learn(TrialOutcome(trial=trial, metrics=values, record=record))
+    except Exception as exc:
+        where = _culprit(exc)
+        return SessionResult(
+            key=spec.key,
+            rows=rows,
+            series=series,
+            error=f"{stage}: {where}{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(),
+            wall_time=time.perf_counter() - start,
+        )
+    return SessionResult(spec.key, rows, series, wall_time=time.perf_counter() - start)
+
+
+def _build(cls: type, params: Mapping[str, Any]) -> Any:
+    return cls(**params)
+
+
+def _streams(spec: SessionSpec, trial: int) -> EpisodeStreams:
+    """Streams of one episode: world by (participant, trial), the rest also by condition."""
+    seed, p, c = spec.seed, spec.participant, seeding.name_key(spec.condition.name)
+
+    def keyed(stream: int) -> np.random.Generator:
+        return seeding.stream(seed, p, c, trial, stream)
+
+    return EpisodeStreams(
+        world=seeding.stream(seed, p, trial, seeding.WORLD),
+        sensor=keyed(seeding.SENSOR),
+        dropout=keyed(seeding.DROPOUT),
+        estimator=keyed(seeding.COMPONENT["estimator"]),
+        predictor=keyed(seeding.COMPONENT["predictor"]),
+        planner=keyed(seeding.COMPONENT["planner"]),
+    )
+
+
+def _metrics(
+    metrics: list[Metric], record: EpisodeRecord, plugins: Plugins
+) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    values: dict[str, float] = {}
+    series: dict[str, np.ndarray] = {}
+    sources = [(f"metric {m.name!r}", m.compute(record)) for m in metrics]
+    for m in metrics:
+        series.update(m.series(record))
+    for impl in plugins.pm.hook.hristudy_episode_metrics.get_hookimpls():
+        extra = impl.function(record=record)
+        if extra:
+            sources.append((f"plugin {impl.plugin_name!r}", extra))
+    for source, columns in sources:
+        for column, value in columns.items():
+            if column in values:
+                raise ValueError(f"{source} computes column {column!r}, which another metric "
+                                 "already computes")
+            values[column] = float(value) if value is not None else math.nan
+    return values, series
+
+
+def _culprit(exc: BaseException) -> str:
+    """Name the component class whose method raised, from the traceback."""
+    tb = exc.__traceback__
+    culprit = ""
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if isinstance(owner, (Component, Metric)):
+            culprit = f"{owner.kind} {owner.name!r}: "
+        tb = tb.tb_next
+    return culprit

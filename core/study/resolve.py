@@ -1,0 +1,432 @@
+"""Load a study file and resolve it into a plan of sessions, or fail before anything runs.
+
+Every error is a line ``FILE:LINE: key.path: problem``; all errors found are reported
+together as a :class:`StudyError`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+import typing
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from .. import __version__
+from ..components import KINDS, Simulator, unmet_requirements
+from ..params import ParameterError, format_validation_error
+from ..registry import Plugins, RegistryError, load_plugins
+from ..scheduler import Schedule
+from .locate import KeyLines
+from .participants import condition_orders, sample_traits
+from .schema import StudyFile
+
+__all__ = [
+    "ComponentChoice",
+    "Condition",
+    "SessionSpec",
+    "StudyError",
+    "StudyPlan",
+    "load_study",
+    "resolve_study",
+]
+
+CONDITION_KINDS = ("estimator", "predictor", "planner")
+
+
+class StudyError(ValueError):
+    """A study file that cannot run; ``lines`` holds every problem found."""
+
+    def __init__(self, lines: list[str]):
+        self.lines = lines
+        super().__init__("\n".join(lines))
+
+
+@dataclass(frozen=True)
+class ComponentChoice:
+    """A registered component or metric name with its (validated) parameters."""
+
+    name: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One full set of component choices; ``levels`` gives the factor levels it crosses."""
+
+    name: str
+    components: Mapping[str, ComponentChoice]
+    levels: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    """Everything needed to run one participant under one condition, anywhere."""
+
+    study: str
+    seed: int
+    participant: int
+    traits: Mapping[str, Any]
+    session_index: int
+    condition: Condition
+    world: ComponentChoice
+    schedule: Schedule
+    trials: int
+    metrics: tuple[ComponentChoice, ...]
+    plugins: tuple[str, ...] = ()
+
+    @property
+    def key(self) -> str:
+        """Content hash of the resolved specification (with the hristudy version)."""
+        payload = json.dumps([__version__, asdict(self)], sort_keys=True, default=repr)
+        return hashlib.sha256(payload.encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """A resolved study: its conditions, participants and the sessions to run."""
+
+    file: StudyFile
+    source: Path | None
+    text: str
+    conditions: list[Condition]
+    factors: list[str]
+    orders: list[list[str]]
+    traits: list[dict[str, Any]]
+    sessions: list[SessionSpec]
+    plugins: Plugins
+
+    @property
+    def name(self) -> str:
+        """The study's name."""
+        return self.file.study.name
+
+
+def load_study(
+    path: str | Path, *, plugins: Plugins | None = None, autoload: bool | None = None
+) -> StudyPlan:
+    """Read and resolve a study file.
+
+    Raises
+    ------
+    StudyError
+        Listing every problem as ``FILE:LINE: key.path: problem``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise StudyError([f"{path}: cannot read study file: {exc.strerror}"]) from None
+    return resolve_study(text, source=path, plugins=plugins, autoload=autoload)
+
+
+def resolve_study(
+    text: str,
+    *,
+    source: Path | None = None,
+    plugins: Plugins | None = None,
+    autoload: bool | None = None,
+) -> StudyPlan:
+    """Resolve study-file text (see :func:`load_study`)."""
+    label = str(source) if source else "<study>"
+    lines = KeyLines(text)
+
+    def fail(problems: list[str]) -> StudyError:
+        out = []
+        for problem in problems:
+            path = problem.split(":", 1)[0].split(" ", 1)[0]
+            number = lines.line_of(path)
+            out.append(f"{label}:{number}: {problem}" if number else f"{label}: {problem}")
+        return StudyError(out)
+
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError([f"{label}: TOML syntax error: {exc}"]) from None
+    try:
+        study = StudyFile.model_validate(raw)
+    except ValidationError as exc:
+        raise fail(format_validation_error(exc, known=lambda loc: _allowed_keys(loc))) from None
+    if plugins is None:
+        try:
+            plugins = load_plugins(autoload=autoload, extra=study.study.plugins)
+        except RegistryError as exc:
+            raise fail([f"study.plugins: {exc}"]) from None
+    return _Resolver(study, plugins, fail).plan(source, text)
+
+
+class _Resolver:
+    def __init__(self, study: StudyFile, plugins: Plugins, fail: Any) -> None:
+        self.study = study
+        self.plugins = plugins
+        self.registry = plugins.registry
+        self.fail = fail
+        self.problems: list[str] = []
+
+    def plan(self, source: Path | None, text: str) -> StudyPlan:
+        study = self.study
+        world, simulator = self._world()
+        schedule = Schedule(**study.schedule.model_dump())
+        if simulator is not None:
+            self.problems += schedule.check(simulator.dt)
+        conditions = self._conditions(simulator)
+        metrics = tuple(
+            choice
+            for i, spec in enumerate(study.metrics)
+            if (choice := self._choice("metric", spec, f"metrics.{i}")) is not None
+        )
+        trait_dists = self._trait_distributions(simulator)
+        self._check_exclusions()
+        if self.problems:
+            raise self.fail(self.problems)
+
+        seed = study.study.seed
+        count = study.participants.count
+        names = [c.name for c in conditions]
+        orders = condition_orders(names, count, study.participants.order, seed)
+        traits = [sample_traits(seed, p, trait_dists) for p in range(count)]
+        by_name = {c.name: c for c in conditions}
+        sessions = [
+            SessionSpec(
+                study=study.study.name,
+                seed=seed,
+                participant=p,
+                traits=traits[p],
+                session_index=index,
+                condition=by_name[name],
+                world=world,
+                schedule=schedule,
+                trials=study.study.trials,
+                metrics=metrics,
+                plugins=tuple(study.study.plugins),
+            )
+            for p in range(count)
+            for index, name in enumerate(orders[p])
+        ]
+        return StudyPlan(
+            file=study,
+            source=source,
+            text=text,
+            conditions=conditions,
+            factors=list(study.factors),
+            orders=orders,
+            traits=traits,
+            sessions=sessions,
+            plugins=self.plugins,
+        )
+
+    # -- components ---------------------------------------------------------------------
+
+    def _choice(self, kind: str, spec: Any, where: str) -> ComponentChoice | None:
+        """Look up a component spec (string or table with 'name') and validate its params."""
+        if isinstance(spec, str):
+            name, params = spec, {}
+        else:
+            params = dict(spec)
+            name = params.pop("name", None)
+            if not isinstance(name, str):
+                self.problems.append(f"{where}.name: is required (the {kind}'s registered name)")
+                return None
+        try:
+            cls = self.registry.get(kind, name, where=f"{where}.name" if params else where)
+            validated = cls.validate_params(params, where)
+        except (RegistryError, ParameterError) as exc:
+            self.problems += str(exc).splitlines()
+            return None
+        return ComponentChoice(name, validated.model_dump(mode="json"))
+
+    def _world(self) -> tuple[ComponentChoice, Simulator | None]:
+        choice = self._choice("simulator", self.study.world, "world")
+        if choice is None:
+            return ComponentChoice(""), None
+        cls = self.registry.get("simulator", choice.name)
+        return choice, cls(**choice.params)
+
+    def _conditions(self, simulator: Simulator | None) -> list[Condition]:
+        study = self.study
+        defaults = study.defaults.model_dump(exclude_none=True)
+        raw: list[tuple[str, dict[str, Any], dict[str, str], dict[str, str]]] = []
+        for name, spec in study.conditions.items():
+            where = {k: f"conditions.{name}.{k}" for k in CONDITION_KINDS}
+            raw.append((name, spec.model_dump(exclude_none=True), {}, where))
+        raw += self._crossed()
+        conditions = []
+        seen: set[str] = set()
+        for name, overrides, levels, where in raw:
+            if name in seen:
+                self.problems.append(
+                    f"conditions.{name}: a written-out condition and a crossed one share "
+                    "this name"
+                )
+                continue
+            seen.add(name)
+            merged = dict(defaults)
+            for kind, spec in overrides.items():
+                merged[kind] = _merge_spec(merged.get(kind), spec)
+            condition = self._condition(name, merged, levels, where, simulator)
+            if condition is not None:
+                conditions.append(condition)
+        return conditions
+
+    def _crossed(self) -> list[tuple[str, dict[str, Any], dict[str, str], dict[str, str]]]:
+        factors = self.study.factors
+        per_factor = []
+        for factor, levels in factors.items():
+            if not levels:
+                self.problems.append(f"factors.{factor}: needs at least one level")
+                continue
+            options = []
+            for level, value in levels.items():
+                if isinstance(value, str):
+                    if factor not in CONDITION_KINDS:
+                        self.problems.append(
+                            f"factors.{factor}.{level}: a bare component name needs the factor "
+                            f"to be named after a kind ({', '.join(CONDITION_KINDS)}); "
+                            f"write {{ planner = {value!r} }} instead"
+                        )
+                        continue
+                    value = {factor: value}
+                bad = sorted(set(value) - set(CONDITION_KINDS))
+                if bad:
+                    self.problems.append(
+                        f"factors.{factor}.{level}.{bad[0]}: unknown key; a level sets "
+                        f"{', '.join(CONDITION_KINDS)}"
+                    )
+                    continue
+                options.append((factor, level, value))
+            per_factor.append(options)
+        out = []
+        for combo in itertools.product(*per_factor) if per_factor else ():
+            overrides: dict[str, Any] = {}
+            where: dict[str, str] = {}
+            named_by: dict[str, str] = {}
+            for factor, level, value in combo:
+                for kind, spec in value.items():
+                    is_choice = isinstance(spec, str) or "name" in spec
+                    if is_choice and kind in named_by:
+                        self.problems.append(
+                            f"factors.{factor}.{level}.{kind}: factors {named_by[kind]!r} and "
+                            f"{factor!r} both choose the {kind}; let one choose it and the "
+                            "other set parameters only"
+                        )
+                    if is_choice:
+                        named_by[kind] = factor
+                    overrides[kind] = _merge_spec(overrides.get(kind), spec)
+                    where[kind] = f"factors.{factor}.{level}.{kind}"
+            name = "+".join(level for _, level, _ in combo)
+            out.append((name, overrides, {f: lv for f, lv, _ in combo}, where))
+        return out
+
+    def _condition(
+        self,
+        name: str,
+        merged: dict[str, Any],
+        levels: dict[str, str],
+        where: dict[str, str],
+        simulator: Simulator | None,
+    ) -> Condition | None:
+        if "planner" not in merged:
+            self.problems.append(
+                f"conditions.{name}: no planner (give one in the condition or in [defaults])"
+            )
+            return None
+        components = {}
+        for kind in CONDITION_KINDS:
+            if kind in merged:
+                place = where.get(kind) or f"defaults.{kind}"
+                choice = self._choice(kind, merged[kind], place)
+                if choice is None:
+                    return None
+                components[kind] = choice
+        if simulator is not None:
+            classes = {"simulator": type(simulator)}
+            classes |= {k: self.registry.get(k, c.name) for k, c in components.items()}
+            for problem in unmet_requirements(classes):
+                self.problems.append(f"conditions.{name}: {problem}")
+        return Condition(name, components, levels)
+
+    # -- participants -------------------------------------------------------------------
+
+    def _trait_distributions(self, simulator: Simulator | None) -> dict[str, Any]:
+        if simulator is None:
+            return {}
+        known = type(simulator).traits
+        given = self.study.participants.traits
+        for name in given:
+            if name not in known:
+                from ..suggest import did_you_mean
+
+                self.problems.append(
+                    f"participants.traits.{name}: simulator {simulator.name!r} has no trait "
+                    f"{name!r}{did_you_mean(name, known)}"
+                )
+        from .schema import ParticipantsSpec
+
+        dists: dict[str, Any] = {}
+        for name, trait in known.items():
+            if name in given:
+                dists[name] = given[name]
+            else:
+                defaults = ParticipantsSpec.model_validate(
+                    {"count": 1, "traits": {name: dict(trait.dist)}}
+                )
+                dists[name] = defaults.traits[name]
+        return dists
+
+    def _check_exclusions(self) -> None:
+        count = self.study.participants.count
+        for i, rule in enumerate(self.study.participants.exclude):
+            for pid in rule.ids or ():
+                if not 0 <= pid < count:
+                    self.problems.append(
+                        f"participants.exclude.{i}.ids: participant {pid} does not exist "
+                        f"(ids are 0..{count - 1})"
+                    )
+
+
+def _merge_spec(base: Any, override: Any) -> Any:
+    """A later component spec replaces an earlier one, or only sets its parameters."""
+    if base is None or isinstance(override, str) or "name" in override:
+        return override
+    base = {"name": base} if isinstance(base, str) else dict(base)
+    return base | dict(override)
+
+
+def _allowed_keys(loc: tuple[str | int, ...]) -> list[str]:
+    """Keys the study-file schema allows at ``loc`` (for "did you mean" on unknown keys)."""
+    model: Any = StudyFile
+    for part in loc:
+        model = _descend(model, part)
+        if model is None:
+            return []
+    if isinstance(model, type) and issubclass(model, BaseModel):
+        return list(model.model_fields)
+    return []
+
+
+def _descend(annotation: Any, part: str | int) -> Any:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        info = annotation.model_fields.get(str(part))
+        return None if info is None else info.annotation
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (list, dict):
+        return args[-1] if args else None
+    if origin is typing.Annotated:
+        return _descend(args[0], part)
+    for arg in args:  # unions: the first member that knows the key
+        found = _descend(arg, part)
+        if found is not None:
+            return found
+    return None
+
+
+def kinds_in(condition: Condition) -> list[str]:
+    """The component kinds present in a condition, simulator first."""
+    return [k for k in KINDS if k == "simulator" or k in condition.components]
