@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .fmt import fmt_ci, fmt_est
+from .fmt import est_decimals, fmt_ci, fmt_est
 from .table import CELL, VALUE, Cells, ci_mean
 
 __all__ = ["describe_cells", "descriptives_apa"]
@@ -40,9 +40,10 @@ def describe_cells(cells: Cells, level: float) -> pd.DataFrame:
 def descriptives_apa(table: pd.DataFrame, level: float) -> list[str]:
     """``cell: M = 0.31, SD = 0.05, 95% CI [0.29, 0.33], n = 20`` per row."""
     pct = f"{level * 100:g}%"
+    dec = est_decimals(table["M"], table["SD"])
     return [
-        f"{r.cell}: M = {fmt_est(r.M)}, SD = {fmt_est(r.SD)}, {pct} CI "
-        f"{fmt_ci(r.CI_low, r.CI_high)}, n = {r.n}"
+        f"{r.cell}: M = {fmt_est(r.M, dec)}, SD = {fmt_est(r.SD, dec)}, {pct} CI "
+        f"{fmt_ci(r.CI_low, r.CI_high, dec)}, n = {r.n}"
         for r in table.itertuples()
     ]
 

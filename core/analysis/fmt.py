@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["fmt_bounded", "fmt_ci", "fmt_df", "fmt_est", "fmt_p", "fmt_stat", "p_phrase"]
+__all__ = [
+    "est_decimals",
+    "fmt_bounded",
+    "fmt_ci",
+    "fmt_df",
+    "fmt_est",
+    "fmt_p",
+    "fmt_rank",
+    "fmt_stat",
+    "p_phrase",
+]
 
 
 def _bad(x: float | None) -> bool:
@@ -56,17 +66,36 @@ def fmt_df(df: float | None) -> str:
     return f"{df:.2f}"
 
 
-def fmt_est(x: float | None) -> str:
-    """An estimate in the metric's units: two decimals, or three significant digits if small."""
+def est_decimals(*values) -> int:
+    """Decimals that show values of this magnitude: 2, more when the largest is below 0.1.
+
+    One count for a whole table (or reading) keeps a mean and its CI in the same precision.
+    """
+    flat = [abs(float(v)) for vs in values for v in (vs if hasattr(vs, "__iter__") else [vs])]
+    flat = [v for v in flat if v > 0 and math.isfinite(v)]
+    if not flat:
+        return 2
+    return max(2, min(8, -math.floor(math.log10(max(flat))) + 1))
+
+
+def fmt_est(x: float | None, decimals: int | None = None) -> str:
+    """An estimate in the metric's units, with ``decimals`` (default: from its magnitude)."""
     if _bad(x):
         return "n/a"
-    if x == 0 or abs(x) >= 0.1:
-        return f"{x:.2f}"
-    if abs(x) >= 1e-4:
-        return f"{x:.3g}"
-    return f"{x:.2e}"
+    if decimals is None:
+        decimals = est_decimals(x)
+    return f"{x:.{decimals}f}"
 
 
-def fmt_ci(lo: float | None, hi: float | None) -> str:
+def fmt_ci(lo: float | None, hi: float | None, decimals: int | None = None) -> str:
     """``[lo, hi]`` in the metric's units."""
-    return f"[{fmt_est(lo)}, {fmt_est(hi)}]"
+    if decimals is None:
+        decimals = est_decimals(lo, hi)
+    return f"[{fmt_est(lo, decimals)}, {fmt_est(hi, decimals)}]"
+
+
+def fmt_rank(x: float | None) -> str:
+    """A rank sum (Wilcoxon W): an integer, or one decimal for tied half ranks."""
+    if _bad(x):
+        return "n/a"
+    return str(round(x)) if abs(x - round(x)) < 1e-9 else f"{x:.1f}"

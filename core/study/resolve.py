@@ -6,6 +6,7 @@ together as a :class:`StudyError`.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -101,6 +102,7 @@ class StudyPlan:
     traits: list[dict[str, Any]]
     sessions: list[SessionSpec]
     plugins: Plugins
+    overrides: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -132,8 +134,13 @@ def resolve_study(
     source: Path | None = None,
     plugins: Plugins | None = None,
     autoload: bool | None = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> StudyPlan:
-    """Resolve study-file text (see :func:`load_study`)."""
+    """Resolve study-file text (see :func:`load_study`).
+
+    ``overrides`` maps dotted keys (``"participants.count"``, ``"study.trials"``) to values
+    that replace the file's, e.g. for a reduced-size run.
+    """
     label = str(source) if source else "<study>"
     lines = KeyLines(text)
 
@@ -149,6 +156,10 @@ def resolve_study(
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise StudyError([f"{label}: TOML syntax error: {exc}"]) from None
+    for dotted, value in (overrides or {}).items():
+        table, key = dotted.split(".", 1)
+        if isinstance(raw.get(table), dict):
+            raw[table][key] = value
     try:
         study = StudyFile.model_validate(raw)
     except ValidationError as exc:
@@ -158,7 +169,8 @@ def resolve_study(
             plugins = load_plugins(autoload=autoload, extra=study.study.plugins)
         except RegistryError as exc:
             raise fail([f"study.plugins: {exc}"]) from None
-    return _Resolver(study, plugins, fail).plan(source, text)
+    plan = _Resolver(study, plugins, fail).plan(source, text)
+    return dataclasses.replace(plan, overrides=dict(overrides or {}))
 
 
 class _Resolver:
@@ -283,7 +295,7 @@ class _Resolver:
                 continue
             options = []
             for level, value in levels.items():
-                if isinstance(value, str):
+                if isinstance(value, str) or "name" in value:
                     if factor not in CONDITION_KINDS:
                         self.problems.append(
                             f"factors.{factor}.{level}: a bare component name needs the factor "
@@ -425,8 +437,3 @@ def _descend(annotation: Any, part: str | int) -> Any:
         if found is not None:
             return found
     return None
-
-
-def kinds_in(condition: Condition) -> list[str]:
-    """The component kinds present in a condition, simulator first."""
-    return [k for k in KINDS if k == "simulator" or k in condition.components]

@@ -149,7 +149,7 @@ class StudyFile(_Strict):
     schedule: ScheduleSpec = Field(default_factory=ScheduleSpec)
     defaults: ConditionSpec = Field(default_factory=ConditionSpec)
     conditions: dict[str, ConditionSpec] = Field(default_factory=dict)
-    factors: dict[str, dict[str, str | dict[str, ComponentSpec]]] = Field(default_factory=dict)
+    factors: dict[str, dict[str, str | dict[str, Any]]] = Field(default_factory=dict)
     participants: ParticipantsSpec
     metrics: list[ComponentSpec] = Field(default_factory=list)
     analyses: list[AnalysisSpec] = Field(default_factory=list)

@@ -1,0 +1,271 @@
+"""The ``hristudy`` command: run, validate, plugins, report (and plugins' commands).
+
+Exit status: 0 all well, 1 some sessions failed, 2 bad input (nothing is run or written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__
+from .executor import ExecutorConfig, PluginConfig
+from .params import param_table
+from .registry import Plugins, RegistryError, load_plugins
+from .study.resolve import StudyError, StudyPlan, load_study
+
+__all__ = ["main"]
+
+OK, FAILED, BAD_INPUT = 0, 1, 2
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit status 2)."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``hristudy`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    err = Console(stderr=True)
+    try:
+        plugins = load_plugins()
+    except RegistryError as exc:
+        err.print(f"[red]error:[/] {exc}", highlight=False)
+        return BAD_INPUT
+    parser = _parser(plugins)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits 2 on bad usage, 0 on --help
+        return int(exc.code or 0)
+    try:
+        return int(args.func(args, plugins, argv))
+    except (StudyError, UsageError, RegistryError, FileExistsError) as exc:
+        err.print(f"[red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        return BAD_INPUT
+
+
+def _parser(plugins: Plugins) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hristudy", description="Policy comparison studies in human-robot interaction."
+    )
+    parser.add_argument("--version", action="version", version=f"hristudy {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run a study file")
+    run.add_argument("study", type=Path, help="study file (TOML)")
+    run.add_argument("--out", type=Path, help="run folder (default: runs/NAME-TIMESTAMP)")
+    run.add_argument("--resume", action="store_true", help="finish an interrupted run in --out")
+    run.add_argument("--workers", type=int, help="worker processes (default: cores)")
+    run.add_argument("--executor", choices=["local", "dask"], default="local")
+    run.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
+    run.add_argument("--participants", type=int, help="override the participant count")
+    run.add_argument("--trials", type=int, help="override the trials per session")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--plots", action="store_true", help="also write PNG plots")
+    run.set_defaults(func=_cmd_run)
+
+    validate = sub.add_parser("validate", help="check a study file without running it")
+    validate.add_argument("study", type=Path)
+    validate.set_defaults(func=_cmd_validate)
+
+    show = sub.add_parser("plugins", help="installed plugins, components and parameters")
+    show.add_argument("--json", action="store_true", help="machine-readable output")
+    show.set_defaults(func=_cmd_plugins)
+
+    report = sub.add_parser("report", help="re-analyse a finished run (no simulation)")
+    report.add_argument("run", type=Path, help="run folder")
+    report.add_argument(
+        "--study", type=Path, help="study file whose analyses to use (default: RUN/study.toml)"
+    )
+    report.add_argument(
+        "--format", choices=["table", "markdown", "csv", "json"], default="table"
+    )
+    report.add_argument("--plots", action="store_true", help="write PNG plots to RUN/plots")
+    report.set_defaults(func=_cmd_report)
+
+    plugins.pm.hook.hristudy_cli_commands(subparsers=sub)
+    return parser
+
+
+def _load(path: Path, plugins: Plugins, overrides: dict[str, Any] | None = None) -> StudyPlan:
+    from .study.resolve import resolve_study
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot read study file: {exc.strerror}") from None
+    extra = _declared_plugins(text)
+    if extra:
+        plugins = load_plugins(extra=extra)
+    return resolve_study(text, source=path, plugins=plugins, overrides=overrides)
+
+
+def _declared_plugins(text: str) -> list[str]:
+    import tomllib
+
+    try:
+        return list(tomllib.loads(text).get("study", {}).get("plugins", []))
+    except (tomllib.TOMLDecodeError, AttributeError):
+        return []
+
+
+def _cmd_validate(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
+    plan = _load(args.study, plugins)
+    console = Console()
+    console.print(
+        f"[green]ok[/] {args.study}: study {plan.name!r}, {len(plan.conditions)} conditions "
+        f"({', '.join(c.name for c in plan.conditions)}), {plan.file.participants.count} "
+        f"participants, {len(plan.sessions)} sessions of {plan.file.study.trials} trials",
+        highlight=False,
+    )
+    return OK
+
+
+def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
+    from .run import run_study
+    from .summary import RunView, analyse, summary
+
+    overrides = {}
+    if args.participants is not None:
+        if args.participants < 1:
+            raise UsageError(f"--participants: must be >= 1, got {args.participants}")
+        overrides["participants.count"] = args.participants
+    if args.trials is not None:
+        if args.trials < 1:
+            raise UsageError(f"--trials: must be >= 1, got {args.trials}")
+        overrides["study.trials"] = args.trials
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers: must be >= 1, got {args.workers}")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("--scheduler needs --executor dask")
+    if args.resume and args.out is None:
+        raise UsageError("--resume needs --out RUN (the run folder to finish)")
+    plan = _load(args.study, plugins, overrides)
+    out = args.out or Path("runs") / f"{plan.name}-{_stamp()}"
+    console = Console(record=True)
+    outcome = run_study(
+        plan,
+        out,
+        resume=args.resume,
+        executor=ExecutorConfig(args.executor, args.workers, args.scheduler),
+        plugin_config=PluginConfig(extra=tuple(plan.file.study.plugins)),
+        console=None if args.no_progress else Console(stderr=True),
+        argv=["hristudy", *argv],
+    )
+    view = RunView(plan, outcome.table, outcome.failures, outcome.folder)
+    results = analyse(view)
+    console.print(summary(view, results))
+    if outcome.skipped:
+        console.print(f"resumed: {outcome.skipped} finished sessions kept, {outcome.ran} run")
+    if args.plots:
+        _plots(results, view)
+    console.print(f"results: {outcome.folder.path}", highlight=False)
+    from .results import write_atomic
+
+    write_atomic(outcome.folder.path / "summary.txt", console.export_text())
+    return FAILED if outcome.failures else OK
+
+
+def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
+    from .analysis import to_markdown, to_records
+    from .results import RunFolder, episodes_table
+    from .summary import RunView, analyse, summary
+
+    folder = RunFolder(args.run)
+    if not (folder.path / "study.toml").exists():
+        raise UsageError(f"{args.run}: not a run folder (no study.toml)")
+    overrides = json.loads((folder.path / "resolved.json").read_text()).get("overrides", {})
+    plan = _load(args.study or folder.path / "study.toml", plugins, overrides)
+    table, failures = episodes_table(plan, folder)
+    missing = sum(f["error"] == "not run" for f in failures)
+    if missing == len(plan.sessions):
+        raise UsageError(
+            f"{args.run}: none of the study's sessions are stored there; a study given with "
+            "--study may change only its analyses (and exclusions), not what was simulated"
+        )
+    view = RunView(plan, table, failures, folder)
+    results = analyse(view)
+    if args.format == "table":
+        Console().print(summary(view, results))
+    elif args.format == "markdown":
+        sys.stdout.write(to_markdown(results))
+    elif args.format == "json":
+        sys.stdout.write(json.dumps(to_records(results), indent=2, default=str) + "\n")
+    else:
+        import pandas as pd
+
+        sys.stdout.write(pd.DataFrame(to_records(results)).to_csv(index=False))
+    if args.plots:
+        _plots(results, view)
+    return FAILED if failures else OK
+
+
+def _plots(results: list[Any], view: Any) -> None:
+    from .analysis.plots import plots
+
+    paths = plots(results, view.table, view.folder.path / "plots", view.folder.load_series)
+    Console(stderr=True).print(f"{len(paths)} plots in {view.folder.path / 'plots'}")
+
+
+def _cmd_plugins(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
+    registry = plugins.registry
+    kinds = ("simulator", "estimator", "predictor", "planner", "metric")
+    if args.json:
+        data = {
+            "plugins": plugins.plugin_names(),
+            "distributions": plugins.distributions(),
+            "components": [
+                {
+                    "kind": kind,
+                    "name": name,
+                    "plugin": registry.origin(kind, name),
+                    "doc": (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else "",
+                    "provides": sorted(getattr(cls, "provides", ())),
+                    "requires": sorted(getattr(cls, "requires", ())),
+                    "params": param_table(cls.Params),
+                }
+                for kind in kinds
+                for name, cls in registry.items(kind)
+            ],
+        }
+        sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
+        return OK
+    console = Console()
+    console.print("[bold]plugins:[/] " + ", ".join(plugins.plugin_names()), highlight=False)
+    for kind in kinds:
+        table = Table(title=f"{kind}s", title_justify="left", show_lines=False)
+        for column in ("name", "plugin", "parameter", "default", "bounds", "doc"):
+            table.add_column(column, overflow="fold")
+        for name, cls in registry.items(kind):
+            rows = param_table(cls.Params) or [
+                {"name": "", "default": "", "bounds": {}, "doc": ""}
+            ]
+            for i, row in enumerate(rows):
+                bounds = ", ".join(f"{k} {v:g}" for k, v in row["bounds"].items())
+                table.add_row(
+                    name if i == 0 else "",
+                    registry.origin(kind, name) if i == 0 else "",
+                    row["name"],
+                    repr(row["default"]) if row["name"] else "",
+                    bounds,
+                    row["doc"],
+                )
+        console.print(table)
+    return OK
+
+
+def _stamp() -> str:
+    from .results import now
+
+    return now().strftime("%Y%m%d-%H%M%S")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,258 @@
+"""The run folder: resolved study, manifest, finished sessions, episodes.csv, summary.
+
+Layout::
+
+    RUN/study.toml        the study file as given
+    RUN/resolved.json     conditions with every parameter, participants' traits and orders
+    RUN/manifest.json     versions, git commit, platform, seed, times, command
+    RUN/sessions/KEY/     one folder per finished session: session.json, trial-N.npz
+    RUN/episodes.csv      tidy table: one row per participant x condition x trial
+    RUN/summary.txt       the console summary as text
+
+Every file is written to a temporary name and renamed into place, and a session folder is
+renamed into ``sessions/`` only when complete, so a killed run leaves no half-written file.
+``--resume`` skips the sessions whose content hash (folder name) is already there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .session import SessionResult
+from .study.resolve import SessionSpec, StudyPlan
+
+__all__ = ["RunFolder", "episodes_table"]
+
+BASE_COLUMNS = ["participant", "condition", "order", "trial", "excluded", "series_file"]
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+    mode = "wb" if isinstance(data, bytes) else "w"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, mode) as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class RunFolder:
+    """A run's results folder."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.sessions = self.path / "sessions"
+
+    def create(self, plan: StudyPlan, *, resume: bool) -> None:
+        """Create the folder (or reopen it with ``resume``) and write the study files."""
+        if self.path.exists() and any(self.path.iterdir()) and not resume:
+            raise FileExistsError(
+                f"run folder {self.path} exists and is not empty; pass --resume to finish it "
+                "or choose another --out"
+            )
+        self.sessions.mkdir(parents=True, exist_ok=True)
+        for stale in self.sessions.glob(".tmp-*"):
+            shutil.rmtree(stale, ignore_errors=True)
+        write_atomic(self.path / "study.toml", plan.text)
+        write_atomic(self.path / "resolved.json", json.dumps(resolved(plan), indent=2) + "\n")
+
+    def finished(self) -> set[str]:
+        """Keys of the sessions stored without error."""
+        done = set()
+        for folder in self.sessions.iterdir() if self.sessions.exists() else ():
+            meta = folder / "session.json"
+            if folder.name.startswith(".") or not meta.exists():
+                continue
+            if json.loads(meta.read_text())["error"] is None:
+                done.add(folder.name)
+        return done
+
+    def write_session(self, spec: SessionSpec, result: SessionResult) -> None:
+        """Store a session (rows, series, error) atomically under its key."""
+        tmp = Path(tempfile.mkdtemp(dir=self.sessions, prefix=f".tmp-{result.key}-"))
+        try:
+            for trial, arrays in enumerate(result.series):
+                np.savez_compressed(tmp / f"trial-{trial}.npz", **arrays)
+            meta = {
+                "key": result.key,
+                "participant": spec.participant,
+                "condition": spec.condition.name,
+                "order": spec.session_index,
+                "levels": dict(spec.condition.levels),
+                "rows": result.rows,
+                "error": result.error,
+                "traceback": result.traceback,
+                "wall_time": result.wall_time,
+            }
+            (tmp / "session.json").write_text(json.dumps(meta, indent=1, allow_nan=True))
+            final = self.sessions / result.key
+            if final.exists():
+                shutil.rmtree(final)
+            os.replace(tmp, final)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+
+    def read_session(self, key: str) -> dict[str, Any] | None:
+        """The stored ``session.json`` of a key, or None."""
+        meta = self.sessions / key / "session.json"
+        return json.loads(meta.read_text()) if meta.exists() else None
+
+    def load_series(self, series_file: str) -> Mapping[str, np.ndarray]:
+        """The time series of an episode, by its ``series_file`` column."""
+        with np.load(self.path / series_file) as data:
+            return {k: data[k] for k in data.files}
+
+    def write_table(self, table: pd.DataFrame) -> None:
+        """Write ``episodes.csv`` atomically."""
+        write_atomic(self.path / "episodes.csv", table.to_csv(index=False, lineterminator="\n"))
+
+    def write_manifest(self, manifest: Mapping[str, Any]) -> None:
+        """Write ``manifest.json`` atomically."""
+        write_atomic(self.path / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+
+
+def resolved(plan: StudyPlan) -> dict[str, Any]:
+    """The resolved study: everything a session depends on, with every default filled in."""
+    first = plan.sessions[0] if plan.sessions else None
+    return {
+        "study": plan.file.study.model_dump(),
+        "world": asdict(first.world) if first else None,
+        "schedule": asdict(first.schedule) if first else None,
+        "conditions": [asdict(c) for c in plan.conditions],
+        "factors": plan.factors,
+        "participants": [
+            {"id": p, "traits": traits, "order": order}
+            for p, (traits, order) in enumerate(zip(plan.traits, plan.orders, strict=True))
+        ],
+        "metrics": [asdict(m) for m in first.metrics] if first else [],
+        "analyses": [a.model_dump() for a in plan.file.analyses],
+        "overrides": dict(plan.overrides),
+    }
+
+
+def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[dict]]:
+    """Assemble the tidy table from stored sessions, in the plan's session order.
+
+    Returns
+    -------
+    table : pandas.DataFrame
+        Base columns, then factor columns, then metric columns (sorted by name).
+    failures : list of dict
+        ``participant``, ``condition``, ``error``, ``traceback`` of failed or missing sessions.
+    """
+    rows: list[dict[str, Any]] = []
+    failures = []
+    metric_names: set[str] = set()
+    for spec in plan.sessions:
+        meta = run.read_session(spec.key)
+        if meta is None or meta["error"] is not None:
+            failures.append(
+                {
+                    "participant": spec.participant,
+                    "condition": spec.condition.name,
+                    "error": meta["error"] if meta else "not run",
+                    "traceback": meta["traceback"] if meta else "",
+                }
+            )
+            continue
+        for trial, values in enumerate(meta["rows"]):
+            metric_names.update(values)
+            row = {
+                "participant": spec.participant,
+                "condition": spec.condition.name,
+                "order": spec.session_index,
+                "trial": trial,
+                "excluded": "",
+                "series_file": f"sessions/{spec.key}/trial-{trial}.npz",
+            }
+            row |= {f: spec.condition.levels.get(f, "") for f in plan.factors}
+            row |= values
+            rows.append(row)
+    columns = [*BASE_COLUMNS, *plan.factors, *sorted(metric_names)]
+    table = pd.DataFrame(rows, columns=columns)
+    apply_exclusions(plan, table)
+    return table, failures
+
+
+def apply_exclusions(plan: StudyPlan, table: pd.DataFrame) -> None:
+    """Fill the ``excluded`` column from the study's exclusion rules (first rule wins)."""
+    for rule in plan.file.participants.exclude:
+        if rule.ids is not None:
+            hit = set(rule.ids)
+        elif rule.metric not in table.columns:
+            raise KeyError(
+                f"participants.exclude: metric {rule.metric!r} is not a column of the results "
+                f"(columns: {', '.join(table.columns[len(BASE_COLUMNS) :])})"
+            )
+        else:
+            means = table.groupby("participant")[rule.metric].mean()
+            mask = pd.Series(False, index=means.index)
+            if rule.above is not None:
+                mask |= means > rule.above
+            if rule.below is not None:
+                mask |= means < rule.below
+            hit = set(means.index[mask])
+        free = table["excluded"] == ""
+        table.loc[free & table["participant"].isin(hit), "excluded"] = rule.reason
+
+
+def manifest(
+    plan: StudyPlan, *, started: datetime, ended: datetime, argv: Iterable[str], executor: str
+) -> dict[str, Any]:
+    """Provenance of a run."""
+    return {
+        "study": plan.name,
+        "seed": plan.file.study.seed,
+        "hristudy": __version__,
+        "plugins": plan.plugins.plugin_names(),
+        "distributions": plan.plugins.distributions(),
+        "git_commit": _git_commit(plan.source.parent if plan.source else Path.cwd()),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "numpy": np.__version__,
+        "executor": executor,
+        "command": list(argv),
+        "started": started.isoformat(),
+        "ended": ended.isoformat(),
+        "sessions": len(plan.sessions),
+    }
+
+
+def now() -> datetime:
+    """The current time, in UTC."""
+    return datetime.now(UTC)
+
+
+def _git_commit(folder: Path) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(folder), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None

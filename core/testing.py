@@ -1,0 +1,424 @@
+"""Conformance kit: checks every component class must pass (shipped or third-party).
+
+Use it in a test module as a pytest parametrisation::
+
+    from hristudy.core.testing import parametrize_with_checks
+
+    @parametrize_with_checks([MyEstimator, MyPlanner])
+    def test_conformance(check):
+        check()
+
+A component is exercised in short episodes through the real scheduler, with partner
+components for the other kinds. Partners are chosen automatically from the installed
+plugins (the first registered class whose capabilities fit) unless given with
+``partners={"simulator": MySim, ...}``.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, fields, is_dataclass
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from .components import KINDS, PROVIDER_OF_FAMILY, Component, unmet_requirements
+from .params import ParameterError, ParamSchema, bounds_of, param_table
+from .registry import Registry, load_plugins
+from .scheduler import EpisodeStreams, Schedule, run_episode
+from .types import Action, Estimate, Participant, Prediction, Truth, World
+
+__all__ = ["ConformanceError", "check_component", "checks", "parametrize_with_checks"]
+
+METHOD_OF_KIND = {
+    "simulator": ("truth", "measure"),
+    "estimator": ("update",),
+    "predictor": ("predict",),
+    "planner": ("plan",),
+}
+
+
+class ConformanceError(AssertionError):
+    """A component broke its contract."""
+
+
+@dataclass(frozen=True)
+class Check:
+    """One named check of one class; call it to run it."""
+
+    name: str
+    cls: type
+    run: Callable[[], None]
+
+    def __call__(self) -> None:
+        self.run()
+
+    def __repr__(self) -> str:
+        return f"{self.cls.__name__}-{self.name}"
+
+
+def checks(
+    cls: type[Component],
+    *,
+    partners: Mapping[str, type | tuple[type, Mapping[str, Any]]] | None = None,
+    params: Mapping[str, Any] | None = None,
+    registry: Registry | None = None,
+    max_time: float = 3.0,
+) -> list[Check]:
+    """The checks of one component class.
+
+    Parameters
+    ----------
+    cls : type
+        The component class under test.
+    partners : Mapping, optional
+        Classes (or ``(class, params)``) for the other kinds of the test episodes.
+    params : Mapping, optional
+        Parameters to construct ``cls`` with (default: its defaults).
+    registry : Registry, optional
+        Where to find automatic partners (default: every installed plugin).
+    max_time : float
+        Length of the test episodes in simulated seconds.
+    """
+    harness = _Harness(cls, dict(params or {}), partners, registry, max_time)
+    tests = [
+        ("check_declarations", harness.check_declarations),
+        ("check_defaults_construct", harness.check_defaults_construct),
+        ("check_invalid_params_rejected", harness.check_invalid_params_rejected),
+        ("check_outputs_honour_contract", harness.check_outputs),
+        ("check_reset_deterministic", harness.check_deterministic),
+        ("check_no_input_mutation", harness.check_no_input_mutation),
+        ("check_picklable", harness.check_picklable),
+    ]
+    return [Check(name, cls, fn) for name, fn in tests]
+
+
+def check_component(cls: type[Component], **kwargs: Any) -> None:
+    """Run every check of ``cls``; raise :class:`ConformanceError` at the first failure."""
+    for check in checks(cls, **kwargs):
+        check()
+
+
+def parametrize_with_checks(classes: Iterable[type[Component]], **kwargs: Any) -> Any:
+    """A ``pytest.mark.parametrize("check", ...)`` over every check of every class."""
+    import pytest
+
+    all_checks = [c for cls in classes for c in checks(cls, **kwargs)]
+    return pytest.mark.parametrize("check", all_checks, ids=[repr(c) for c in all_checks])
+
+
+def _fail(cls: type, message: str) -> ConformanceError:
+    return ConformanceError(f"{cls.__module__}.{cls.__qualname__}: {message}")
+
+
+class _Harness:
+    def __init__(
+        self,
+        cls: type[Component],
+        params: dict[str, Any],
+        partners: Mapping[str, Any] | None,
+        registry: Registry | None,
+        max_time: float,
+    ) -> None:
+        self.cls = cls
+        self.params = params
+        self._partners = partners
+        self._registry = registry
+        self.max_time = max_time
+
+    # -- declarations and parameters ---------------------------------------------------
+
+    def check_declarations(self) -> None:
+        cls = self.cls
+        if getattr(cls, "kind", None) not in KINDS:
+            raise _fail(cls, f"kind must be one of {KINDS}, got {getattr(cls, 'kind', None)!r}")
+        if not isinstance(getattr(cls, "name", None), str) or not cls.name:
+            raise _fail(cls, "needs a non-empty string 'name'")
+        if not (isinstance(cls.Params, type) and issubclass(cls.Params, ParamSchema)):
+            raise _fail(cls, "Params must subclass hristudy.core.params.ParamSchema")
+        for attr in ("provides", "requires"):
+            value = getattr(cls, attr)
+            if not isinstance(value, frozenset):
+                raise _fail(cls, f"{attr} must be a frozenset, got {type(value).__name__}")
+            for cap in value:
+                family = cap.split(":", 1)[0]
+                if family not in PROVIDER_OF_FAMILY or ":" not in cap:
+                    raise _fail(cls, f"{attr} has {cap!r}: capabilities are 'family:what' "
+                                f"with family in {sorted(PROVIDER_OF_FAMILY)}")
+        for row in param_table(cls.Params):
+            if not row["doc"]:
+                raise _fail(cls, f"parameter {row['name']!r} has no doc")
+
+    def check_defaults_construct(self) -> None:
+        try:
+            obj = self.cls(**self.params)
+        except Exception as exc:
+            raise _fail(self.cls, f"cannot be constructed with {self.params}: {exc!r}") from exc
+        if not isinstance(obj.params, self.cls.Params):
+            raise _fail(self.cls, "__init__ must call super().__init__(**params)")
+
+    def check_invalid_params_rejected(self) -> None:
+        cls = self.cls
+        bogus = "definitely_not_a_parameter"
+        self._expect_rejected({bogus: 1}, bogus)
+        for name, info in cls.Params.model_fields.items():
+            for key, bound in bounds_of(info).items():
+                offset = 1 if isinstance(bound, int) else abs(bound) * 0.5 + 1.0
+                bad = bound - offset if key in ("ge", "gt") else bound + offset
+                if key == "gt" or key == "lt":
+                    bad = bound
+                self._expect_rejected({name: bad}, name)
+            if info.annotation in (int, float):
+                self._expect_rejected({name: {"not": "a number"}}, name)
+
+    def _expect_rejected(self, params: dict[str, Any], name: str) -> None:
+        try:
+            self.cls.validate_params({**self.params, **params})
+        except ParameterError as exc:
+            if name not in str(exc):
+                raise _fail(self.cls, f"error for {params} does not name {name!r}: {exc}") from exc
+            return
+        raise _fail(self.cls, f"accepted invalid parameters {params}")
+
+    # -- episodes ----------------------------------------------------------------------
+
+    def _partner_classes(self) -> dict[str, tuple[type, dict[str, Any]]]:
+        chosen: dict[str, tuple[type, dict[str, Any]]] = {}
+        for kind, value in (self._partners or {}).items():
+            chosen[kind] = value if isinstance(value, tuple) else (value, {})
+        chosen[self.cls.kind] = (self.cls, self.params)
+        registry = self._registry
+        for kind in ("simulator", "planner", "predictor", "estimator"):
+            if kind in chosen or not self._needed(kind, chosen):
+                continue
+            registry = registry or load_plugins().registry
+            found = self._find(kind, chosen, registry)
+            if found is None:
+                raise _fail(self.cls, f"no installed {kind} fits it; pass partners={{{kind!r}: ...}}")
+            chosen[kind] = (found, {})
+        problems = unmet_requirements({k: c for k, (c, _) in chosen.items()})
+        if problems:
+            raise _fail(self.cls, "partners do not fit: " + "; ".join(problems))
+        return chosen
+
+    def _needed(self, kind: str, chosen: Mapping[str, Any]) -> bool:
+        if kind in ("simulator", "planner"):
+            return True
+        needs = {cap.split(":")[0] for c, _ in chosen.values() for cap in c.requires}
+        if kind == "estimator":
+            return "estimate" in needs or "predictor" in chosen
+        return "prediction" in needs or self.cls.kind == "estimator"
+
+    def _find(self, kind: str, chosen: Mapping[str, Any], registry: Registry) -> type | None:
+        for _, candidate in registry.items(kind):
+            trial = {k: c for k, (c, _) in chosen.items()} | {kind: candidate}
+            present = {k: v for k, v in trial.items() if k in ("simulator", kind) or k in chosen}
+            if not unmet_requirements(present) and not _needs_missing(present):
+                return candidate
+        return None
+
+    def _episode(self, objects: Mapping[str, Any], seed: int = 0) -> Any:
+        sim = objects["simulator"]
+        schedule = Schedule(
+            sensor_rate=min(20.0, 1 / sim.dt), control_rate=min(4.0, 1 / sim.dt),
+            dropout=0.1, max_time=self.max_time,
+        )
+        streams = EpisodeStreams(*(np.random.default_rng([seed, i]) for i in range(6)))
+        return run_episode(
+            sim, objects.get("estimator"), objects.get("predictor"), objects["planner"],
+            schedule, Participant(id=0, traits=_default_traits(sim)), streams,
+        )
+
+    def _build(self) -> dict[str, Any]:
+        return {k: c(**p) for k, (c, p) in self._partner_classes().items()}
+
+    def _recorded(self, objects: Mapping[str, Any], seed: int = 0) -> list[tuple[str, Any]]:
+        calls: list[tuple[str, Any]] = []
+        target = objects[self.cls.kind]
+        for method in (*METHOD_OF_KIND[self.cls.kind], "reset"):
+            _record_calls(target, method, calls)
+        self._episode(objects, seed)
+        return calls
+
+    def check_outputs(self) -> None:
+        objects = self._build()
+        calls = self._recorded(objects)
+        if not calls:
+            raise _fail(self.cls, "was never called in a test episode")
+        for method, (args, result) in calls:
+            problem = _contract_problem(self.cls, method, args, result, objects)
+            if problem:
+                raise _fail(self.cls, f"{method}() {problem}")
+
+    def check_deterministic(self) -> None:
+        objects = self._build()
+        first = self._recorded(objects, seed=3)
+        second = self._recorded(objects, seed=3)
+        if not _same(first, second):
+            raise _fail(self.cls, "two episodes with the same seeds after reset differ")
+
+    def check_no_input_mutation(self) -> None:
+        objects = self._build()
+        target = objects[self.cls.kind]
+        for method in METHOD_OF_KIND[self.cls.kind]:
+            original = getattr(target, method)
+
+            def guarded(*args: Any, _original: Callable = original, _name: str = method) -> Any:
+                before = copy.deepcopy(args)
+                result = _original(*args)
+                if not _same(list(before), list(args)):
+                    raise _fail(self.cls, f"{_name}() mutated its input")
+                return result
+
+            setattr(target, method, guarded)
+        self._episode(objects)
+
+    def check_picklable(self) -> None:
+        objects = self._build()
+        target = objects[self.cls.kind]
+        try:
+            fresh = pickle.loads(pickle.dumps(target))
+        except Exception as exc:
+            raise _fail(self.cls, f"cannot be pickled: {exc!r}") from exc
+        expected = self._recorded(objects, seed=5)
+        used = pickle.loads(pickle.dumps(target))
+        for clone, label in ((fresh, "before"), (used, "after")):
+            again = self._recorded({**objects, self.cls.kind: clone}, seed=5)
+            if not _same(expected, again):
+                raise _fail(self.cls, f"a copy pickled {label} an episode behaves differently")
+
+
+def _needs_missing(chosen: Mapping[str, type]) -> bool:
+    return any(
+        PROVIDER_OF_FAMILY[cap.split(":")[0]] not in chosen
+        for c in chosen.values()
+        for cap in c.requires
+        if cap.split(":")[0] in PROVIDER_OF_FAMILY
+    )
+
+
+def _default_traits(sim: Any) -> dict[str, Any]:
+    from .study.participants import sample_trait
+    from .study.schema import ParticipantsSpec
+
+    dists = {name: dict(t.dist) for name, t in type(sim).traits.items() if t.dist}
+    parsed = ParticipantsSpec.model_validate({"count": 1, "traits": dists}).traits
+    return {k: sample_trait(v, np.random.default_rng(0)) for k, v in parsed.items()}
+
+
+def _record_calls(target: Any, method: str, calls: list) -> None:
+    original = getattr(type(target), method)
+
+    def recorder(*args: Any, **kwargs: Any) -> Any:
+        result = original(target, *args, **kwargs)
+        calls.append((method, (copy.deepcopy((args, _plain(kwargs))), copy.deepcopy(result))))
+        return result
+
+    setattr(target, method, partial(recorder))
+
+
+def _plain(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    # rng arguments are compared by their state, not identity
+    return {k: (v.bit_generator.state if isinstance(v, np.random.Generator) else v)
+            for k, v in kwargs.items()}
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (
+            isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
+            and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+        )
+    if is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(
+            _same(getattr(a, f.name), getattr(b, f.name)) for f in fields(a)
+        )
+    if isinstance(a, Mapping):
+        return isinstance(b, Mapping) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return (
+            isinstance(b, (list, tuple)) and len(a) == len(b)
+            and all(_same(x, y) for x, y in zip(a, b, strict=True))
+        )
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (np.isnan(a) and np.isnan(b))
+    if isinstance(a, Participant | World):
+        return True
+    return a == b
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, np.ndarray) and x.dtype.kind in "fiub" and bool(np.all(np.isfinite(x)))
+
+
+def _psd(cov: Any, n: int) -> str:
+    if not isinstance(cov, np.ndarray) or cov.shape[-2:] != (n, n) or not _finite(cov):
+        return f"covariance must be a finite array (..., {n}, {n})"
+    if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=1e-9 * max(1.0, np.abs(cov).max())):
+        return "covariance is not symmetric"
+    if np.linalg.eigvalsh(cov).min() < -1e-9 * max(1.0, np.abs(cov).max()):
+        return "covariance is not positive semi-definite"
+    return ""
+
+
+def _probs(p: Any, n: int | None, what: str) -> str:
+    if not isinstance(p, np.ndarray) or p.ndim != 1 or (n is not None and p.shape[0] != n):
+        return f"{what} must be a 1-D array" + (f" of {n}" if n is not None else "")
+    if not _finite(p) or p.min() < 0 or abs(p.sum() - 1) > 1e-6:
+        return f"{what} must be non-negative and sum to 1, got {p}"
+    return ""
+
+
+def _contract_problem(
+    cls: type, method: str, args: Any, result: Any, objects: Mapping[str, Any]
+) -> str:
+    (positional, kwargs) = args
+    if method == "reset":
+        if cls.kind == "simulator" and not isinstance(result, World):
+            return f"must return a World, got {type(result).__name__}"
+        return ""
+    if method == "truth":
+        if not isinstance(result, Truth) or not (_finite(result.human) and _finite(result.robot)):
+            return "must return a Truth with finite human and robot arrays"
+        return ""
+    if method == "measure":
+        return "" if _finite(result) and result.ndim == 1 else "must return a finite 1-D array"
+    if method == "update":
+        if not isinstance(result, Estimate):
+            return f"must return an Estimate, got {type(result).__name__}"
+        obs = positional[0]
+        if result.t != obs.t:
+            return f"estimate time {result.t} differs from the observation's {obs.t}"
+        if not _finite(result.mean) or result.mean.ndim != 1:
+            return "estimate mean must be a finite 1-D array"
+        n = result.mean.shape[0]
+        problem = _psd(result.cov, n)
+        if not problem and result.labels and len(result.labels) != n:
+            problem = f"labels {result.labels} do not match the state size {n}"
+        if not problem and result.mode_probs is not None:
+            problem = _probs(result.mode_probs, len(result.mode_names) or None, "mode_probs")
+        return problem
+    if method == "predict":
+        if not isinstance(result, Prediction) or not result.dt > 0:
+            return "must return a Prediction with dt > 0"
+        provides = cls.provides
+        if "prediction:mean" in provides:
+            if not _finite(result.mean) or result.mean.ndim != 2:
+                return "declares prediction:mean but mean is not a finite (H, d) array"
+            if "prediction:cov" in provides:
+                h, d = result.mean.shape
+                if result.cov is None or result.cov.shape != (h, d, d):
+                    return f"declares prediction:cov but cov is not ({h}, {d}, {d})"
+                return _psd(result.cov, d)
+        if "prediction:goal_probs" in provides:
+            return _probs(result.goal_probs, None, "goal_probs")
+        return ""
+    if method == "plan":
+        if not isinstance(result, Action) or not _finite(result.u) or result.u.ndim != 1:
+            return "must return an Action with a finite 1-D u"
+        bad = [k for k, v in result.info.items() if not isinstance(v, (int, float))]
+        return f"info values must be numbers: {bad}" if bad else ""
+    return ""
