@@ -179,8 +179,8 @@ def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> 
     from .summary import RunView, analyse, summary
 
     folder = RunFolder(args.run)
-    if not (folder.path / "study.toml").exists():
-        raise UsageError(f"{args.run}: not a run folder (no study.toml)")
+    if not (folder.path / "resolved.json").exists():
+        raise UsageError(f"{args.run}: not a run folder (no resolved.json)")
     overrides = json.loads((folder.path / "resolved.json").read_text()).get("overrides", {})
     plan = _load(args.study or folder.path / "study.toml", plugins, overrides)
     table, failures = episodes_table(plan, folder)

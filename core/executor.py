@@ -127,7 +127,7 @@ def _dask(
         client = Client(cluster)
     try:
         parts = _chunks(sessions, workers, config.chunk)
-        futures = client.map(_run_chunk, parts, plugin_config=plugin_config, pure=False)
+        futures = client.map(_run_chunk, parts, config=plugin_config, pure=False)
         index = {f.key: part for f, part in zip(futures, parts, strict=True)}
         for future in as_completed(futures):
             yield from zip(index[future.key], future.result(), strict=True)

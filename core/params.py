@@ -171,7 +171,8 @@ def format_validation_error(
         kind = err["type"]
         template = _MESSAGES.get(kind)
         if template is not None:
-            message = template.format(**err.get("ctx", {}))
+            ctx = {k: f"{v:g}" if isinstance(v, float) else v for k, v in err.get("ctx", {}).items()}
+            message = template.format(**ctx)
         else:
             message = err["msg"][0].lower() + err["msg"][1:]
         if kind == "extra_forbidden":

@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 LABELS: tuple[str, ...] = ("x", "vx", "y", "vy")
-_POS = (0, 2)  # indices of x and y in LABELS: the measurement matrix C of eq. (3a)
+_POS = slice(0, 3, 2)  # x and y in LABELS (indices 0, 2): the measurement matrix C, eq. (3a)
 # Stamps within this relative distance of the nominal period reuse the precomputed matrices.
 _DT_TOL = 1e-9
 
@@ -144,8 +144,8 @@ def _prior_from_world(world: World | None, p0: float) -> tuple[np.ndarray, np.nd
     var = np.full(4, p0)
     if world is not None and np.shape(world.bounds)[:1] == (2,):
         bounds = np.asarray(world.bounds, dtype=float)
-        mean[list(_POS)] = bounds.mean(axis=1)
-        var[list(_POS)] += (bounds[:, 1] - bounds[:, 0]) ** 2 / 12.0
+        mean[_POS] = bounds.mean(axis=1)
+        var[_POS] += (bounds[:, 1] - bounds[:, 0]) ** 2 / 12.0
     return mean, np.diag(var)
 
 
@@ -244,7 +244,7 @@ class KalmanCV(Estimator):
         PHt = P[:, _POS]
         S = PHt[_POS, :] + self._R
         K = PHt @ _inv2(S)
-        self._x = x + K @ (z - x[list(_POS)])
+        self._x = x + K @ (z - x[_POS])
         P = P - K @ PHt.T
         self._P = 0.5 * (P + P.T)
 
@@ -307,11 +307,11 @@ class IMMEstimator(Estimator):
         # preallocated work arrays (2 modes, 4 states)
         self._x = np.zeros((2, 4))
         self._P = np.zeros((2, 4, 4))
-        self._mu = self._mu0.copy()
+        self._mu_s = (1.0 - p.mu0_turn, p.mu0_turn)  # mode probabilities as Python floats
+        self._adj_sign = np.array([[1.0, -1.0], [-1.0, 1.0]])
         self._xm = np.zeros((2, 4))
         self._Pm = np.zeros((2, 4, 4))
         self._tmp = np.zeros((2, 4, 4))
-        self._ll = np.zeros(2)
         self._world: World | None = None
         self._clear()
 
@@ -332,7 +332,7 @@ class IMMEstimator(Estimator):
 
     def _clear(self) -> None:
         self._t: float | None = None
-        self._mu[:] = self._mu0
+        self._mu_s = (float(self._mu0[0]), float(self._mu0[1]))
         self._x[:] = 0.0
         self._P[:] = self.params.p0 * np.eye(4)
 
@@ -393,65 +393,66 @@ class IMMEstimator(Estimator):
         return self._estimate()
 
     def _predict(self, F: np.ndarray, Ft: np.ndarray, Q: np.ndarray, M: np.ndarray) -> None:
-        x, P, mu, xm, Pm, tmp = self._x, self._P, self._mu, self._xm, self._Pm, self._tmp
+        # Two modes: scalar arithmetic for the probabilities is far cheaper than numpy calls.
+        x, P, xm, Pm, tmp = self._x, self._P, self._xm, self._Pm, self._tmp
+        mu0, mu1 = self._mu_s
+        (m00, m01), (m10, m11) = M.tolist()
         # interaction: cbar_j = sum_i p_ij mu_i, omega_ij = p_ij mu_i / cbar_j
-        cbar = mu @ M
-        omega = M * mu[:, None]
-        if cbar.min() > 0.0:
-            omega /= cbar
-        else:  # a mode with zero predicted probability keeps its own state
-            for j in range(2):
-                omega[:, j] = omega[:, j] / cbar[j] if cbar[j] > 0.0 else np.eye(2)[j]
-        wt = omega.T  # wt[j, i] = omega_ij
+        c0 = m00 * mu0 + m10 * mu1
+        c1 = m01 * mu0 + m11 * mu1
+        w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
+        w01, w11 = (m01 * mu0 / c1, m11 * mu1 / c1) if c1 > 0.0 else (0.0, 1.0)
+        wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
         np.matmul(wt, x, out=xm)
-        d = x[None, :, :] - xm[:, None, :]  # d[j, i] = x_i - x0_j
-        np.matmul((d * wt[:, :, None]).transpose(0, 2, 1), d, out=Pm)
-        Pm += np.tensordot(wt, P, axes=1)
+        # mixed covariance sum_i omega_ij (P_i + d d^T) with d = x_i - x0_j; for two modes
+        # the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T
+        delta = x[0] - x[1]
+        np.matmul(wt, P.reshape(2, 16), out=Pm.reshape(2, 16))
+        Pm += np.array([w00 * w10, w01 * w11])[:, None, None] * (delta[:, None] * delta)
         # per-mode prediction, eq. (1a)
         np.matmul(F, xm[:, :, None], out=x[:, :, None])
         np.matmul(F, Pm, out=tmp)
         np.matmul(tmp, Ft, out=P)
         P += Q
-        mu[:] = cbar
+        self._mu_s = (c0, c1)
 
     def _correct(self, z: np.ndarray) -> None:
-        x, P, mu, ll = self._x, self._P, self._mu, self._ll
-        PHt = P[:, :, _POS]  # (2, 4, 2)
+        x, P = self._x, self._P
+        PHt = P[:, :, _POS]  # (2, 4, 2) view
         S = PHt[:, _POS, :] + self._R  # (2, 2, 2)
-        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-        Si = np.empty_like(S)
-        Si[:, 0, 0] = S[:, 1, 1]
-        Si[:, 1, 1] = S[:, 0, 0]
-        Si[:, 0, 1] = -S[:, 0, 1]
-        Si[:, 1, 0] = -S[:, 1, 0]
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] ** 2  # S is symmetric
+        Si = S[:, ::-1, ::-1] * self._adj_sign  # adjugate of a symmetric 2 x 2
         Si /= det[:, None, None]
-        y = np.asarray(z, dtype=float)[None, :] - x[:, _POS]  # innovations (2, 2)
-        Siy = (Si @ y[:, :, None])[:, :, 0]
+        y = (np.asarray(z, dtype=float) - x[:, _POS])[:, :, None]  # innovations (2, 2, 1)
         K = PHt @ Si  # (2, 4, 2)
-        x += (K @ y[:, :, None])[:, :, 0]
+        x += (K @ y)[:, :, 0]
         P -= K @ PHt.transpose(0, 2, 1)
         P += P.transpose(0, 2, 1)
         P *= 0.5
-        # mode probabilities in the log domain: mu_j ∝ cbar_j L_j (cbar is already in mu)
-        np.log(det, out=ll)
-        ll += np.einsum("ij,ij->i", y, Siy)
-        ll *= -0.5
-        ll -= ll.max()
-        np.exp(ll, out=ll)
-        mu *= ll
-        mu /= mu.sum()
+        # log-likelihoods (the common -log(2 pi) cancels); mu_j ∝ cbar_j L_j
+        (q0, q1) = (y.transpose(0, 2, 1) @ Si @ y).ravel().tolist()
+        d0, d1 = det.tolist()
+        l0 = -0.5 * (q0 + math.log(d0))
+        l1 = -0.5 * (q1 + math.log(d1))
+        top = max(l0, l1)
+        mu0, mu1 = self._mu_s
+        mu0 *= math.exp(l0 - top)
+        mu1 *= math.exp(l1 - top)
+        total = mu0 + mu1
+        self._mu_s = (mu0 / total, mu1 / total)
 
     def _estimate(self) -> Estimate:
-        x, P, mu = self._x, self._P, self._mu
-        mean = mu @ x
-        d = x - mean
-        cov = np.tensordot(mu, P, axes=1) + (d.T * mu) @ d
+        x, P = self._x, self._P
+        mu0, mu1 = self._mu_s
+        mean = mu0 * x[0] + mu1 * x[1]
+        delta = x[0] - x[1]
+        cov = mu0 * P[0] + mu1 * P[1] + (mu0 * mu1) * (delta[:, None] * delta)
         return Estimate(
             t=self._t,
             mean=mean,
             cov=cov,
             labels=LABELS,
-            mode_probs=mu.copy(),
+            mode_probs=np.array(self._mu_s),
             mode_names=self.mode_names,
             mode_means=x.copy(),
             mode_covs=P.copy(),

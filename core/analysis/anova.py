@@ -32,7 +32,7 @@ from scipy import stats
 from .descriptive import describe_cells
 from .fmt import fmt_bounded, fmt_df, fmt_stat, p_phrase
 from .result import AnalysisError
-from .table import CELL, VALUE, Cells, complete_wide
+from .table import VALUE, Cells, complete_wide
 
 __all__ = ["gg_epsilon", "mauchly", "orthonormal_contrasts", "rm_anova_table"]
 
@@ -91,8 +91,12 @@ def mauchly(m: np.ndarray, n: int, k: int) -> tuple[float, float, float, float]:
     f = 1 - (2 * d**2 + d + 2) / (6 * d * df_resid)
     chi2 = -df_resid * f * log_w
     df = d * (d + 1) / 2 - 1
-    w2 = (d + 2) * (d - 1) * (d - 2) * (2 * d**3 + 6 * d**2 + 3 * k + 2) / (
-        288 * (df_resid * d * f) ** 2
+    w2 = (
+        (d + 2)
+        * (d - 1)
+        * (d - 2)
+        * (2 * d**3 + 6 * d**2 + 3 * k + 2)
+        / (288 * (df_resid * d * f) ** 2)
     )
     p1 = stats.chi2.sf(chi2, df)
     p2 = stats.chi2.sf(chi2, df + 4)
@@ -204,8 +208,14 @@ def rm_anova_table(
         )
         if df1 > 1:
             sph_rows.append(
-                {"effect": name, "W": W, "chi2": chi2, "df": df_w, "p": p_w,
-                 "significant": bool(p_w < alpha)}
+                {
+                    "effect": name,
+                    "W": W,
+                    "chi2": chi2,
+                    "df": df_w,
+                    "p": p_w,
+                    "significant": bool(p_w < alpha),
+                }
             )
         eta = fmt_bounded(rows[-1]["eta_p2"])
         if corrected:

@@ -22,7 +22,9 @@ __all__ = ["LoadSeries", "band_fractions", "episode_series", "fraction_in_band_t
 LoadSeries = Callable[[str], Mapping[str, np.ndarray]]
 
 
-def episode_series(spec, data: Mapping[str, np.ndarray], where: str) -> tuple[np.ndarray, np.ndarray | None]:
+def episode_series(
+    spec, data: Mapping[str, np.ndarray], where: str
+) -> tuple[np.ndarray, np.ndarray | None]:
     """The spec's series of one episode as a 1-D array (and its time vector, if any).
 
     Applies ``component`` and ``window``; raises :class:`AnalysisError` naming the episode when
@@ -130,8 +132,8 @@ def fraction_in_band_table(
     pct = f"{spec.ci * 100:g}%"
     apa = [
         f"{r.cell}: {100 * r.M_in:.1f} % of time in [{lo:g}, {hi:g}] (SD = {100 * r.SD_in:.1f} %, "
-        f"{pct} CI [{100 * r.CI_low:.1f}, {100 * r.CI_high:.1f}] %), above {100 * r.M_above:.1f} %, "
-        f"below {100 * r.M_below:.1f} %, n = {r.n}"
+        f"{pct} CI [{100 * r.CI_low:.1f}, {100 * r.CI_high:.1f}] %), "
+        f"above {100 * r.M_above:.1f} %, below {100 * r.M_below:.1f} %, n = {r.n}"
         for r in table.itertuples()
     ]
     return {"band": table}, apa, notes

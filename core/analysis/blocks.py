@@ -115,8 +115,9 @@ def paired_samples(spec, rows: pd.DataFrame) -> tuple[list[Pair], list[str]]:
         b = _by_subject(parts[1].long, subject, cell)
         pairs.append(_pair(cell, f"trials {block_a}", f"trials {block_b}", a, b))
     if len(pairs) > 1:
-        notes.append(f"One comparison per cell of {'/'.join(factors)}; not corrected for "
-                     "multiplicity.")
+        notes.append(
+            f"One comparison per cell of {'/'.join(factors)}; not corrected for multiplicity."
+        )
     return pairs, notes
 
 
@@ -136,13 +137,25 @@ def percent_change_table(pairs: list[Pair], level: float) -> tuple[pd.DataFrame,
         own = 100 * (p.y[ok] - p.x[ok]) / p.x[ok]
         m, sd, lo, hi, n_own = ci_mean(own, level)
         if (~ok).any():
-            p.notes.append(f"{p.label}: {int((~ok).sum())} participant(s) with first value 0 "
-                           "have no own percent change.")
+            p.notes.append(
+                f"{p.label}: {int((~ok).sum())} participant(s) with first value 0 "
+                "have no own percent change."
+            )
         pct = 100 * (m2 - m1) / m1 if m1 not in (0.0,) and not np.isnan(m1) else np.nan
         rows.append(
-            {"comparison": p.label, "first": p.first, "second": p.second, "n": int(p.x.size),
-             "M_first": m1, "M_second": m2, "pct_change": pct, "M_pct": m, "SD_pct": sd,
-             "CI_low_pct": lo, "CI_high_pct": hi}
+            {
+                "comparison": p.label,
+                "first": p.first,
+                "second": p.second,
+                "n": int(p.x.size),
+                "M_first": m1,
+                "M_second": m2,
+                "pct_change": pct,
+                "M_pct": m,
+                "SD_pct": sd,
+                "CI_low_pct": lo,
+                "CI_high_pct": hi,
+            }
         )
         apa.append(
             f"{p.label}: M = {fmt_est(m1, dec)} ({p.first}) -> {fmt_est(m2, dec)} ({p.second}), "

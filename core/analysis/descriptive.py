@@ -31,8 +31,15 @@ def describe_cells(cells: Cells, level: float) -> pd.DataFrame:
         x = cells.long.loc[cells.long[CELL] == cell, VALUE].to_numpy(float)
         m, sd, lo, hi, n = ci_mean(x, level)
         rows.append(
-            {"cell": cell, "n": n, "M": m, "SD": sd, "SE": sd / np.sqrt(n) if n else np.nan,
-             "CI_low": lo, "CI_high": hi}
+            {
+                "cell": cell,
+                "n": n,
+                "M": m,
+                "SD": sd,
+                "SE": sd / np.sqrt(n) if n else np.nan,
+                "CI_low": lo,
+                "CI_high": hi,
+            }
         )
     return pd.DataFrame(rows)
 

@@ -41,7 +41,9 @@ def _model_data(spec, rows: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     return data.reset_index(drop=True), notes
 
 
-def fit_mixed_model(spec, rows: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], list[str], list[str]]:
+def fit_mixed_model(
+    spec, rows: pd.DataFrame
+) -> tuple[dict[str, pd.DataFrame], list[str], list[str]]:
     """Fit the spec's model.
 
     Returns
@@ -68,7 +70,9 @@ def fit_mixed_model(spec, rows: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], 
         ) from exc
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = model.fit(reml=spec.reml)
+        # BFGS with a tight gradient tolerance: statsmodels' default (L-BFGS) stops ~1e-5 short
+        # of the optimum, visible in the variance components and hence in SEs and Wald tests.
+        res = model.fit(reml=spec.reml, method=["bfgs", "lbfgs"], gtol=1e-10)
     seen = set()
     for w in caught:
         if issubclass(w.category, ConvergenceWarning | RuntimeWarning | UserWarning):
@@ -110,9 +114,7 @@ def fit_mixed_model(spec, rows: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], 
         wald["significant"] = wald["p"] < spec.alpha
         for r in wald.itertuples():
             if r.term != "Intercept":
-                apa.append(
-                    f"{r.term}: Wald chi2({r.df:.0f}) = {fmt_stat(r.chi2)}, {p_phrase(r.p)}"
-                )
+                apa.append(f"{r.term}: Wald chi2({r.df:.0f}) = {fmt_stat(r.chi2)}, {p_phrase(r.p)}")
     except Exception as exc:
         wald = pd.DataFrame(columns=["term", "chi2", "df", "p", "significant"])
         notes.append(f"Wald tests per term unavailable ({type(exc).__name__}: {exc}).")
@@ -121,7 +123,10 @@ def fit_mixed_model(spec, rows: pd.DataFrame) -> tuple[dict[str, pd.DataFrame], 
     re_names = list(getattr(res.cov_re, "index", [f"re{i}" for i in range(cov_re.shape[0])]))
     random = pd.DataFrame(
         {
-            "component": [f"{subject} {n} Var" for n in re_names] + ["Residual Var"],
+            "component": [
+                f"{subject}: {'intercept' if n in ('Group', 'Intercept') else n}" for n in re_names
+            ]
+            + ["residual"],
             "variance": [*np.diag(cov_re).tolist(), float(res.scale)],
         }
     )

@@ -20,7 +20,9 @@ from .fmt import est_decimals, fmt_bounded, fmt_ci, fmt_est, fmt_rank, fmt_stat,
 __all__ = ["paired_t_row", "paired_t_table", "wilcoxon_row", "wilcoxon_table"]
 
 
-def paired_t_row(x: np.ndarray, y: np.ndarray, level: float, alternative: str = "two-sided") -> dict:
+def paired_t_row(
+    x: np.ndarray, y: np.ndarray, level: float, alternative: str = "two-sided"
+) -> dict:
     """Paired t-test of y - x.
 
     Returns
@@ -32,9 +34,17 @@ def paired_t_row(x: np.ndarray, y: np.ndarray, level: float, alternative: str = 
     d = np.asarray(y, float) - np.asarray(x, float)
     n = d.size
     if n < 2:
-        return {"n": n, "M_diff": float(d.mean()) if n else np.nan, "SD_diff": np.nan,
-                "CI_low": np.nan, "CI_high": np.nan, "t": np.nan, "df": np.nan, "p": np.nan,
-                "d_z": np.nan}
+        return {
+            "n": n,
+            "M_diff": float(d.mean()) if n else np.nan,
+            "SD_diff": np.nan,
+            "CI_low": np.nan,
+            "CI_high": np.nan,
+            "t": np.nan,
+            "df": np.nan,
+            "p": np.nan,
+            "d_z": np.nan,
+        }
     m, sd = float(d.mean()), float(d.std(ddof=1))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -71,10 +81,15 @@ def paired_t_table(
     rows = []
     for p in pairs:
         r = paired_t_row(p.x, p.y, level, alternative)
-        row = {"comparison": p.label, "first": p.first, "second": p.second,
-               "M_first": float(np.mean(p.x)) if p.x.size else np.nan,
-               "M_second": float(np.mean(p.y)) if p.y.size else np.nan, **r,
-               "significant": bool(r["p"] < alpha)}
+        row = {
+            "comparison": p.label,
+            "first": p.first,
+            "second": p.second,
+            "M_first": float(np.mean(p.x)) if p.x.size else np.nan,
+            "M_second": float(np.mean(p.y)) if p.y.size else np.nan,
+            **r,
+            "significant": bool(r["p"] < alpha),
+        }
         rows.append(row)
     table = pd.DataFrame(rows)
     dec = est_decimals(table["M_first"], table["M_second"], table["M_diff"]) if rows else 2
@@ -92,9 +107,14 @@ def wilcoxon_row(x: np.ndarray, y: np.ndarray, alternative: str = "two-sided") -
     """
     d = np.asarray(y, float) - np.asarray(x, float)
     nz = d[d != 0]
-    out = {"n": int(d.size), "n_nonzero": int(nz.size),
-           "Mdn_diff": float(np.median(d)) if d.size else np.nan,
-           "W": np.nan, "p": np.nan, "r_rb": np.nan}
+    out = {
+        "n": int(d.size),
+        "n_nonzero": int(nz.size),
+        "Mdn_diff": float(np.median(d)) if d.size else np.nan,
+        "W": np.nan,
+        "p": np.nan,
+        "r_rb": np.nan,
+    }
     if nz.size == 0:
         return out
     ranks = stats.rankdata(np.abs(nz))
@@ -114,10 +134,15 @@ def wilcoxon_table(
     rows, apa = [], []
     for p in pairs:
         r = wilcoxon_row(p.x, p.y, alternative)
-        row = {"comparison": p.label, "first": p.first, "second": p.second,
-               "Mdn_first": float(np.median(p.x)) if p.x.size else np.nan,
-               "Mdn_second": float(np.median(p.y)) if p.y.size else np.nan, **r,
-               "significant": bool(r["p"] < alpha)}
+        row = {
+            "comparison": p.label,
+            "first": p.first,
+            "second": p.second,
+            "Mdn_first": float(np.median(p.x)) if p.x.size else np.nan,
+            "Mdn_second": float(np.median(p.y)) if p.y.size else np.nan,
+            **r,
+            "significant": bool(r["p"] < alpha),
+        }
         rows.append(row)
         apa.append(
             f"{p.label}: Mdn_diff = {fmt_est(r['Mdn_diff'])}, W = {fmt_rank(r['W'])}, "

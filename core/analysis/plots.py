@@ -57,12 +57,27 @@ def _box(spec, table: pd.DataFrame, path: Path) -> Path:
     fig, ax = _figure(max(4.0, 1.2 * len(cells.cells) + 2), 4.2)
     positions = np.arange(1, len(cells.cells) + 1)
     for _, values in wide.iterrows():
-        ax.plot(positions, values.to_numpy(float), color="0.55", alpha=0.45, lw=0.8,
-                marker="o", ms=3, zorder=1)
+        ax.plot(
+            positions,
+            values.to_numpy(float),
+            color="0.55",
+            alpha=0.45,
+            lw=0.8,
+            marker="o",
+            ms=3,
+            zorder=1,
+        )
     data = [wide[c].dropna().to_numpy(float) for c in cells.cells]
-    ax.boxplot(data, positions=positions, widths=0.5, showfliers=False, zorder=2,
-               medianprops={"color": "C1", "lw": 2}, patch_artist=True,
-               boxprops={"facecolor": "none"})
+    ax.boxplot(
+        data,
+        positions=positions,
+        widths=0.5,
+        showfliers=False,
+        zorder=2,
+        medianprops={"color": "C1", "lw": 2},
+        patch_artist=True,
+        boxprops={"facecolor": "none"},
+    )
     ax.set_xticks(positions, cells.cells, rotation=20 if len(cells.cells) > 4 else 0)
     ax.set_xlabel(" x ".join(spec.factors))
     ax.set_ylabel(spec.metric)
@@ -84,8 +99,9 @@ def _trials(spec, table: pd.DataFrame, path: Path) -> Path | None:
         for f, level in zip(spec.factors, levels, strict=True):
             mask &= rows[f].astype(str).to_numpy() == level
         part = rows[mask]
-        block = part.pivot_table(index=spec.subject, columns="trial", values=spec.metric,
-                                 aggfunc="mean").reindex(columns=trials)
+        block = part.pivot_table(
+            index=spec.subject, columns="trial", values=spec.metric, aggfunc="mean"
+        ).reindex(columns=trials)
         m, lo, hi = _mean_ci(block.to_numpy(float), spec.ci)
         ax.plot(trials, m, color=f"C{k % 10}", marker="o", ms=3, label=cell)
         ax.fill_between(trials, lo, hi, color=f"C{k % 10}", alpha=0.2, lw=0)
@@ -114,8 +130,9 @@ def _series(spec, table: pd.DataFrame, path: Path, load_series: LoadSeries | Non
         for f, level in zip(spec.factors, levels, strict=True):
             mask &= rows[f].astype(str).to_numpy() == level
         episodes = []
-        for subject, file in zip(rows.loc[mask, spec.subject], rows.loc[mask, "series_file"],
-                                 strict=True):
+        for subject, file in zip(
+            rows.loc[mask, spec.subject], rows.loc[mask, "series_file"], strict=True
+        ):
             v, t = episode_series(spec, load_series(file), file)
             episodes.append((subject, np.arange(v.size, dtype=float) if t is None else t, v))
         if not episodes:

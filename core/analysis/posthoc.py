@@ -12,9 +12,8 @@ from itertools import combinations
 import pandas as pd
 from statsmodels.stats.multitest import multipletests
 
-from .paired import t_phrase
 from .fmt import est_decimals
-from .paired import paired_t_row
+from .paired import paired_t_row, t_phrase
 from .result import AnalysisError
 from .table import CELL, VALUE, Cells, complete_wide
 
@@ -61,17 +60,41 @@ def posthoc_table(
     for a, b in pairs:
         both = wide[[a, b]].dropna()
         r = paired_t_row(both[b].to_numpy(), both[a].to_numpy(), level)
-        rows.append({"contrast": f"{a} - {b}", "A": a, "B": b, "n": r["n"],
-                     "M_A": float(both[a].mean()), "M_B": float(both[b].mean()),
-                     **{k: v for k, v in r.items() if k != "n"}})
+        rows.append(
+            {
+                "contrast": f"{a} - {b}",
+                "A": a,
+                "B": b,
+                "n": r["n"],
+                "M_A": float(both[a].mean()),
+                "M_B": float(both[b].mean()),
+                **{k: v for k, v in r.items() if k != "n"},
+            }
+        )
     table = pd.DataFrame(rows).rename(columns={"p": "p_unc"})
     ok = table["p_unc"].notna()
     table["p_corr"] = float("nan")
     if ok.any():
         table.loc[ok, "p_corr"] = multipletests(table.loc[ok, "p_unc"], method=correction)[1]
     table["significant"] = table["p_corr"] < alpha
-    cols = ["contrast", "A", "B", "n", "M_A", "M_B", "M_diff", "SD_diff", "CI_low", "CI_high",
-            "t", "df", "p_unc", "p_corr", "d_z", "significant"]
+    cols = [
+        "contrast",
+        "A",
+        "B",
+        "n",
+        "M_A",
+        "M_B",
+        "M_diff",
+        "SD_diff",
+        "CI_low",
+        "CI_high",
+        "t",
+        "df",
+        "p_unc",
+        "p_corr",
+        "d_z",
+        "significant",
+    ]
     table = table[cols]
     name = {"holm": "p_holm", "bonferroni": "p_bonf"}[correction]
     dec = est_decimals(table["M_A"], table["M_B"], table["M_diff"])

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .fmt import fmt_bounded, fmt_ci, fmt_df, fmt_est, fmt_p, fmt_stat
+from .fmt import est_decimals, fmt_bounded, fmt_ci, fmt_df, fmt_est, fmt_p, fmt_rank, fmt_stat
 from .result import AnalysisResult
 
 __all__ = ["format_table", "to_markdown", "to_records", "to_rich"]
@@ -46,18 +46,26 @@ def _bad(v: Any) -> bool:
     return v is None or (isinstance(v, float) and math.isnan(v))
 
 
-def _cell(column: str, v: Any, kind: str) -> str:
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
+        v, bool | np.bool_
+    )
+
+
+def _cell(column: str, v: Any, kind: str, dec: int | None = None) -> str:
     if isinstance(v, bool | np.bool_):
         if column == "significant":
             return "*" if v else ""
         return "yes" if v else ""
-    if isinstance(v, str) or not isinstance(v, int | float | np.integer | np.floating):
+    if not _is_number(v):
         return str(v)
     v = float(v)
     if _bad(v):
         return ""
-    if column in _P or (column == "p_corr"):
+    if column in _P:
         return fmt_p(v)
+    if column == "W":
+        return fmt_rank(v) if kind == "wilcoxon" else fmt_bounded(v)
     if column in _BOUNDED:
         return fmt_bounded(v)
     if column in _STAT:
@@ -70,7 +78,11 @@ def _cell(column: str, v: Any, kind: str) -> str:
         return f"{v:+.1f} %" if column != "SD_pct" else f"{v:.1f} %"
     if column in _FRACTION:
         return f"{100 * v:.1f} %"
-    return fmt_est(v)
+    return fmt_est(v, dec)
+
+
+def _special(column: str) -> bool:
+    return column in _P | _BOUNDED | _STAT | _DF | _INT | _PCT | _FRACTION | {"W"}
 
 
 def format_table(table: pd.DataFrame, ci: float = 0.95, kind: str = "") -> pd.DataFrame:
@@ -93,20 +105,36 @@ def format_table(table: pd.DataFrame, ci: float = 0.95, kind: str = "") -> pd.Da
     out: dict[str, list[str]] = {}
     ci_name = f"{ci * 100:g}% CI"
     cols = list(table.columns)
+    est = [
+        c
+        for c in cols
+        if not _special(c) and not c.endswith("_pct") and _is_number_column(table[c])
+    ]
+    dec = est_decimals(*(table[c].to_numpy(float) for c in est))
     for c in cols:
         if c in ("CI_high", "CI_high_pct"):
             continue
         if c in ("CI_low", "CI_low_pct"):
             hi = "CI_high" if c == "CI_low" else "CI_high_pct"
-            scale = 100.0 if kind == "fraction_in_band" else 1.0
-            unit = " %" if kind == "fraction_in_band" or c == "CI_low_pct" else ""
+            if kind == "fraction_in_band" or c == "CI_low_pct":
+                scale = 100.0 if kind == "fraction_in_band" else 1.0
+                texts = [
+                    f"[{scale * lo:.1f}, {scale * h:.1f}] %"
+                    for lo, h in zip(table[c], table[hi], strict=True)
+                ]
+            else:
+                texts = [fmt_ci(lo, h, dec) for lo, h in zip(table[c], table[hi], strict=True)]
+            bad = [_bad(lo) for lo in table[c].tolist()]
             out[ci_name + ("" if c == "CI_low" else " (own)")] = [
-                "" if _bad(lo) else fmt_ci(scale * lo, scale * h) + unit
-                for lo, h in zip(table[c], table[hi], strict=True)
+                "" if b else t for b, t in zip(bad, texts, strict=True)
             ]
             continue
-        out[_HEADERS.get(c, c)] = [_cell(c, v, kind) for v in table[c].tolist()]
+        out[_HEADERS.get(c, c)] = [_cell(c, v, kind, dec) for v in table[c].tolist()]
     return pd.DataFrame(out)
+
+
+def _is_number_column(s: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
 
 
 def _row_significant(result: AnalysisResult) -> tuple[set[str], str | None]:
@@ -180,12 +208,21 @@ def to_rich(result: AnalysisResult):
             rt.add_row(*map(str, row), style="bold" if sig and sig[k] else None)
         parts.append(rt)
     for line, significant in _apa_marked(result):
-        parts.append(Text(f"  {line}" + (" *" if significant else ""),
-                          style="bold green" if significant else ""))
+        parts.append(
+            Text(
+                f"  {line}" + (" *" if significant else ""),
+                style="bold green" if significant else "",
+            )
+        )
     comp = _comparison_strings(result)
     if not comp.empty:
-        ct = Table(title="paper vs ours", title_justify="left", box=box.SIMPLE_HEAD,
-                   show_edge=False, pad_edge=False)
+        ct = Table(
+            title="paper vs ours",
+            title_justify="left",
+            box=box.SIMPLE_HEAD,
+            show_edge=False,
+            pad_edge=False,
+        )
         for c in comp.columns:
             ct.add_column(c, justify="left" if c == "quantity" else "right")
         for row in comp.itertuples(index=False):
@@ -288,8 +325,13 @@ def to_records(results: Sequence[AnalysisResult]) -> list[dict[str, Any]]:
         records += [{**base, "table": "apa", "text": line} for line in result.apa]
         for r in result.reported_comparison().itertuples():
             records.append(
-                {**base, "table": "reported", "quantity": r.quantity, "paper": _plain(r.paper),
-                 "ours": _plain(r.ours)}
+                {
+                    **base,
+                    "table": "reported",
+                    "quantity": r.quantity,
+                    "paper": _plain(r.paper),
+                    "ours": _plain(r.ours),
+                }
             )
         records += [{**base, "table": "note", "text": note} for note in result.notes]
     return records

@@ -82,7 +82,8 @@ def headline_values(table: pd.DataFrame, label_column: str) -> dict[str, float]:
     numeric = [
         c
         for c in table.columns
-        if c != label_column and pd.api.types.is_numeric_dtype(table[c])
+        if c != label_column
+        and pd.api.types.is_numeric_dtype(table[c])
         and not pd.api.types.is_bool_dtype(table[c])
     ]
     for i, (_, row) in enumerate(table.iterrows()):

@@ -30,14 +30,23 @@ def _descriptives(spec, table, load_series) -> Outcome:
     rows, notes = prepare(spec, table, metric=spec.metric)
     cells = cell_values(rows, spec.metric, spec.factors, spec.subject, spec.aggregate)
     t = describe_cells(cells, spec.ci)
-    return {"descriptives": t}, descriptives_apa(t, spec.ci), notes + cells.notes + unequal_n_note(t), "cell"
+    return (
+        {"descriptives": t},
+        descriptives_apa(t, spec.ci),
+        notes + cells.notes + unequal_n_note(t),
+        "cell",
+    )
 
 
 def _rm_anova(spec, table, load_series) -> Outcome:
     rows, notes = prepare(spec, table, metric=spec.metric)
     cells = cell_values(rows, spec.metric, spec.factors, spec.subject, spec.aggregate)
     tables, apa, more = rm_anova_table(
-        cells, spec.factors, spec.subject, alpha=spec.alpha, sphericity=spec.sphericity,
+        cells,
+        spec.factors,
+        spec.subject,
+        alpha=spec.alpha,
+        sphericity=spec.sphericity,
         level=spec.ci,
     )
     return tables, apa, notes + cells.notes + more, "effect"
@@ -47,8 +56,13 @@ def _posthoc(spec, table, load_series) -> Outcome:
     rows, notes = prepare(spec, table, metric=spec.metric)
     cells = cell_values(rows, spec.metric, spec.factors, spec.subject, spec.aggregate)
     t, apa, more = posthoc_table(
-        cells, spec.subject, pairs=spec.pairs, correction=spec.correction, missing=spec.missing,
-        alpha=spec.alpha, level=spec.ci,
+        cells,
+        spec.subject,
+        pairs=spec.pairs,
+        correction=spec.correction,
+        missing=spec.missing,
+        alpha=spec.alpha,
+        level=spec.ci,
     )
     return {"posthoc": t}, apa, notes + cells.notes + more, "contrast"
 

@@ -83,6 +83,10 @@ def trial_mask(rows: pd.DataFrame, indices: Sequence[int], subject: str) -> pd.S
     return mask
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def _exclusions(table: pd.DataFrame, subject: str) -> tuple[pd.DataFrame, list[str]]:
     if "excluded" not in table.columns:
         return table, []
@@ -101,13 +105,11 @@ def _exclusions(table: pd.DataFrame, subject: str) -> tuple[pd.DataFrame, list[s
     partial = table[dropped & ~table[subject].isin(gone)]
     if len(partial):
         session = [subject, "condition"] if "condition" in table.columns else [subject]
-        n_sessions = len(partial.drop_duplicates(session))
-        why = ", ".join(
-            f"{r}: {k}" for r, k in Counter(reason[partial.index]).most_common()
-        )
+        sessions = partial.assign(_reason=reason[partial.index]).drop_duplicates(session)
+        why = ", ".join(f"{r}: {k}" for r, k in Counter(sessions["_reason"]).most_common())
         notes.append(
-            f"{n_sessions} further session(s) of {partial[subject].nunique()} participant(s) "
-            f"excluded ({why}; counted in trials)."
+            f"{_count(len(sessions), 'further session')} of "
+            f"{_count(partial[subject].nunique(), 'participant')} excluded ({why})."
         )
     return kept, notes
 
@@ -209,9 +211,7 @@ def cell_values(
     notes: list[str] = []
     n_nan = int(rows[metric].isna().sum())
     if n_nan:
-        notes.append(
-            f"{n_nan} of {len(rows)} trial values of {metric!r} missing (NaN), left out."
-        )
+        notes.append(f"{n_nan} of {len(rows)} trial values of {metric!r} missing (NaN), left out.")
     keys = [subject, *factors]
     if aggregate in ("first", "last"):
         ordered = rows.sort_values("trial", kind="stable") if "trial" in rows else rows
@@ -226,7 +226,9 @@ def cell_values(
     long = agg.rename(VALUE).reset_index()
     n_empty = int(long[VALUE].isna().sum())
     if n_empty:
-        notes.append(f"{n_empty} participant x cell combination(s) without any value of {metric!r}.")
+        notes.append(
+            f"{n_empty} participant x cell combination(s) without any value of {metric!r}."
+        )
     long = long.dropna(subset=[VALUE])
     if long.empty:
         raise AnalysisError(f"metric {metric!r} has no values in the included rows")
@@ -250,8 +252,12 @@ def cell_values(
             notes.append(
                 f"Each cell pools up to {int(pooled.max())} conditions per participant{over}."
             )
-    return Cells(long=long, cells=cells, levels={f: list(map(str, v)) for f, v in levels.items()},
-                 notes=notes)
+    return Cells(
+        long=long,
+        cells=cells,
+        levels={f: list(map(str, v)) for f, v in levels.items()},
+        notes=notes,
+    )
 
 
 def complete_wide(
@@ -285,9 +291,7 @@ def complete_wide(
     if len(incomplete):
         ids = ", ".join(map(str, incomplete[:10])) + (", ..." if len(incomplete) > 10 else "")
         because = f" ({why})" if why else ""
-        notes.append(
-            f"{len(incomplete)} participant(s) dropped: incomplete cells{because}: {ids}."
-        )
+        notes.append(f"{len(incomplete)} participant(s) dropped: incomplete cells{because}: {ids}.")
     wide = wide.drop(index=incomplete)
     return wide.astype(float), notes
 

@@ -146,7 +146,7 @@ def resolve_study(
 
     def fail(problems: list[str]) -> StudyError:
         out = []
-        for problem in problems:
+        for problem in dict.fromkeys(problems):  # one line per problem, in order
             path = problem.split(":", 1)[0].split(" ", 1)[0]
             number = lines.line_of(path)
             out.append(f"{label}:{number}: {problem}" if number else f"{label}: {problem}")
@@ -235,8 +235,13 @@ class _Resolver:
 
     # -- components ---------------------------------------------------------------------
 
-    def _choice(self, kind: str, spec: Any, where: str) -> ComponentChoice | None:
-        """Look up a component spec (string or table with 'name') and validate its params."""
+    def _choice(
+        self, kind: str, spec: Any, where: str, name_where: str | None = None
+    ) -> ComponentChoice | None:
+        """Look up a component spec (string or table with 'name') and validate its params.
+
+        ``name_where`` is where the name was given, when another table set the parameters.
+        """
         if isinstance(spec, str):
             name, params = spec, {}
         else:
@@ -246,7 +251,9 @@ class _Resolver:
                 self.problems.append(f"{where}.name: is required (the {kind}'s registered name)")
                 return None
         try:
-            cls = self.registry.get(kind, name, where=f"{where}.name" if params else where)
+            if name_where is None:
+                name_where = f"{where}.name" if params else where
+            cls = self.registry.get(kind, name, where=name_where)
             validated = cls.validate_params(params, where)
         except (RegistryError, ParameterError) as exc:
             self.problems += str(exc).splitlines()
@@ -265,8 +272,9 @@ class _Resolver:
         defaults = study.defaults.model_dump(exclude_none=True)
         raw: list[tuple[str, dict[str, Any], dict[str, str], dict[str, str]]] = []
         for name, spec in study.conditions.items():
-            where = {k: f"conditions.{name}.{k}" for k in CONDITION_KINDS}
-            raw.append((name, spec.model_dump(exclude_none=True), {}, where))
+            given = spec.model_dump(exclude_none=True)
+            where = {k: f"conditions.{name}.{k}" for k in given}
+            raw.append((name, given, {}, where))
         raw += self._crossed()
         conditions = []
         seen: set[str] = set()
@@ -318,6 +326,7 @@ class _Resolver:
             overrides: dict[str, Any] = {}
             where: dict[str, str] = {}
             named_by: dict[str, str] = {}
+            named_at: dict[str, str] = {}
             for factor, level, value in combo:
                 for kind, spec in value.items():
                     is_choice = isinstance(spec, str) or "name" in spec
@@ -327,10 +336,14 @@ class _Resolver:
                             f"{factor!r} both choose the {kind}; let one choose it and the "
                             "other set parameters only"
                         )
+                    place = f"factors.{factor}.{level}.{kind}"
                     if is_choice:
                         named_by[kind] = factor
+                        named_at[kind] = place
                     overrides[kind] = _merge_spec(overrides.get(kind), spec)
-                    where[kind] = f"factors.{factor}.{level}.{kind}"
+                    where[kind] = place
+            for kind, place in named_at.items():
+                where[f"{kind}.name"] = place
             name = "+".join(level for _, level, _ in combo)
             out.append((name, overrides, {f: lv for f, lv, _ in combo}, where))
         return out
@@ -352,7 +365,11 @@ class _Resolver:
         for kind in CONDITION_KINDS:
             if kind in merged:
                 place = where.get(kind) or f"defaults.{kind}"
-                choice = self._choice(kind, merged[kind], place)
+                named_here = kind in where and (
+                    f"{kind}.name" in where or _names_component(self._given(name, kind))
+                )
+                name_place = where.get(f"{kind}.name", place if named_here else f"defaults.{kind}")
+                choice = self._choice(kind, merged[kind], place, name_where=name_place)
                 if choice is None:
                     return None
                 components[kind] = choice
@@ -362,6 +379,10 @@ class _Resolver:
             for problem in unmet_requirements(classes):
                 self.problems.append(f"conditions.{name}: {problem}")
         return Condition(name, components, levels)
+
+    def _given(self, condition: str, kind: str) -> Any:
+        spec = self.study.conditions.get(condition)
+        return getattr(spec, kind, None) if spec is not None else None
 
     # -- participants -------------------------------------------------------------------
 
@@ -400,6 +421,10 @@ class _Resolver:
                         f"participants.exclude.{i}.ids: participant {pid} does not exist "
                         f"(ids are 0..{count - 1})"
                     )
+
+
+def _names_component(spec: Any) -> bool:
+    return isinstance(spec, str) or (isinstance(spec, dict) and "name" in spec)
 
 
 def _merge_spec(base: Any, override: Any) -> Any:

@@ -1,4 +1,4 @@
-"""Synthetic results tables in the shape the framework writes (shared by the analysis tests)."""
+"""Synthetic results tables in the shape the framework writes (fixture ``make_table``)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+import pytest
 
 
-def make_table(
+def synth_table(
     *,
     n: int = 12,
     conditions: Sequence[str] = ("a", "b", "c"),
@@ -52,3 +53,9 @@ def make_table(
                 )
                 rows.append(row)
     return pd.DataFrame(rows)
+
+
+@pytest.fixture
+def make_table():
+    """The synthetic table builder :func:`synth_table`."""
+    return synth_table

@@ -1,0 +1,195 @@
+"""Planar obstacle geometry for the obstacle constraints (paper eqs. 6i, 6j).
+
+Every obstacle is described by its *support function* ``h_O(n) = max_{q in O} n . q``. For a
+unit vector ``n`` the half-plane ``{p : n . p >= h_O(n) + m}`` is at distance ``>= m`` from
+``O`` (every point of ``O`` has ``n . q <= h_O(n)``), whatever ``n`` is and whether or not ``O``
+is convex. A segment ``[a, b]`` lies in that half-plane iff both end points do (the half-plane
+is convex), so the way-point constraint (6i) and the segment constraint (6j) become two
+linear rows with a common normal. The normal is chosen to maximise the separation
+
+    g(n) = min(n . a, n . b) - h_O(n),
+
+which for a convex obstacle equals the segment-obstacle distance when they are disjoint (and
+minus the penetration depth otherwise); with ``n`` frozen the constraint ``g(n) >= m`` is a
+linear lower bound of the true distance, tight at the linearisation point, so every QP iterate
+that satisfies it keeps the margin exactly.
+
+Balls and sectors share one parametrisation (a ball is a sector of span ``2 pi``) so all
+obstacle-segment pairs are separated in one vectorised search; polygons use their vertices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from hristudy.core.types import Ball, Polygon, Sector
+
+__all__ = ["Shapes", "separation", "support"]
+
+TWO_PI = 2.0 * np.pi
+_N_COARSE = 32  # coarse search over the normal angle, then golden-section refinement
+_N_GOLDEN = 16
+_GOLD = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class Shapes:
+    """Obstacles in array form.
+
+    Attributes
+    ----------
+    center : np.ndarray
+        Sector/ball centres, shape (k, 2).
+    radius : np.ndarray
+        Radii, shape (k,).
+    start : np.ndarray
+        Start angles, shape (k,) (0 for balls).
+    span : np.ndarray
+        Angular spans ``end - start``, shape (k,) (``2 pi`` for balls).
+    polygons : tuple[np.ndarray, ...]
+        Polygon vertex arrays, each (n_i, 2).
+    """
+
+    center: np.ndarray
+    radius: np.ndarray
+    start: np.ndarray
+    span: np.ndarray
+    polygons: tuple[np.ndarray, ...] = ()
+
+    @classmethod
+    def from_obstacles(cls, obstacles: Sequence[object]) -> Shapes:
+        """Convert ``World.obstacles`` (2-D balls, sectors, polygons); others are rejected."""
+        centers, radii, starts, spans, polys = [], [], [], [], []
+        for ob in obstacles:
+            if isinstance(ob, Ball):
+                centers.append(np.asarray(ob.center, float)[:2])
+                radii.append(float(ob.radius))
+                starts.append(0.0)
+                spans.append(TWO_PI)
+            elif isinstance(ob, Sector):
+                centers.append(np.asarray(ob.center, float)[:2])
+                radii.append(float(ob.radius))
+                starts.append(float(ob.start))
+                spans.append(min(float(ob.end - ob.start), TWO_PI))
+            elif isinstance(ob, Polygon):
+                polys.append(np.asarray(ob.vertices, float)[:, :2].copy())
+            else:
+                raise TypeError(f"unsupported obstacle type {type(ob).__name__}")
+        return cls(
+            np.reshape(np.array(centers, float), (-1, 2)),
+            np.array(radii, float),
+            np.array(starts, float),
+            np.array(spans, float),
+            tuple(polys),
+        )
+
+    @property
+    def count(self) -> int:
+        """Number of obstacles (sectors and balls first, then polygons)."""
+        return len(self.radius) + len(self.polygons)
+
+
+def _sector_support(center, radius, start, span, phi):
+    """Support of sectors along angles ``phi``; all arguments broadcast together."""
+    rel = np.mod(phi - start, TWO_PI)
+    inside = rel <= span
+    edge = np.maximum(np.cos(rel), np.cos(rel - span))
+    arc = np.where(inside, 1.0, np.maximum(edge, 0.0))  # 0: the centre is the support point
+    return center[..., 0] * np.cos(phi) + center[..., 1] * np.sin(phi) + radius * arc
+
+
+def support(shapes: Shapes, phi: np.ndarray) -> np.ndarray:
+    """Support function of every obstacle along the unit vectors at angles ``phi``.
+
+    Parameters
+    ----------
+    shapes : Shapes
+        The obstacles.
+    phi : np.ndarray
+        Angles, shape (k, ...) with ``k = shapes.count`` (one row per obstacle).
+
+    Returns
+    -------
+    np.ndarray
+        ``h_O(n(phi))``, same shape as ``phi``.
+    """
+    ks = len(shapes.radius)
+    out = np.empty_like(phi, dtype=float)
+    if ks:
+        extra = (1,) * (phi.ndim - 1)
+        out[:ks] = _sector_support(
+            shapes.center.reshape(ks, *extra, 2),
+            shapes.radius.reshape(ks, *extra),
+            shapes.start.reshape(ks, *extra),
+            shapes.span.reshape(ks, *extra),
+            phi[:ks],
+        )
+    for j, verts in enumerate(shapes.polygons):
+        p = phi[ks + j]
+        out[ks + j] = np.max(
+            verts[:, 0, None] * np.cos(p).ravel() + verts[:, 1, None] * np.sin(p).ravel(), axis=0
+        ).reshape(p.shape)
+    return out
+
+
+def _gap(shapes: Shapes, a: np.ndarray, b: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """``g(n) = min(n.a, n.b) - h_O(n)`` for pairs (k, m) and angles (k, m, ...)."""
+    c, s = np.cos(phi), np.sin(phi)
+    extra = (None,) * (phi.ndim - 2)
+    ax, ay = a[..., 0][(..., *extra)], a[..., 1][(..., *extra)]
+    bx, by = b[..., 0][(..., *extra)], b[..., 1][(..., *extra)]
+    return np.minimum(ax * c + ay * s, bx * c + by * s) - support(shapes, phi)
+
+
+def separation(
+    shapes: Shapes, a: np.ndarray, b: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Best separating half-plane between segments ``[a, b]`` and every obstacle.
+
+    Parameters
+    ----------
+    shapes : Shapes
+        The ``k`` obstacles.
+    a, b : np.ndarray
+        Segment end points, shape (m, 2); ``b=None`` means points (``b = a``).
+
+    Returns
+    -------
+    normal : np.ndarray
+        Unit normals, shape (k, m, 2), pointing from the obstacle towards the segment.
+    offset : np.ndarray
+        ``h_O(normal)``, shape (k, m): the obstacle lies in ``normal . q <= offset``.
+    gap : np.ndarray
+        ``min(normal . a, normal . b) - offset``, shape (k, m): the segment-obstacle
+        distance for a convex obstacle (negative: penetration depth).
+    """
+    a = np.asarray(a, float)
+    b = a if b is None else np.asarray(b, float)
+    k, m = shapes.count, len(a)
+    if k == 0 or m == 0:
+        return np.zeros((k, m, 2)), np.zeros((k, m)), np.full((k, m), np.inf)
+    A = np.broadcast_to(a, (k, m, 2))
+    B = np.broadcast_to(b, (k, m, 2))
+    grid = np.linspace(0.0, TWO_PI, _N_COARSE, endpoint=False)
+    coarse = _gap(shapes, A, B, np.broadcast_to(grid, (k, m, _N_COARSE)))
+    best = grid[np.argmax(coarse, axis=-1)]
+    step = TWO_PI / _N_COARSE
+    lo, hi = best - step, best + step
+    x1, x2 = hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo)
+    f1, f2 = _gap(shapes, A, B, x1), _gap(shapes, A, B, x2)
+    for _ in range(_N_GOLDEN):
+        left = f1 > f2  # the maximum lies in [lo, x2]
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        xn = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
+        fn = _gap(shapes, A, B, xn)
+        x1, x2 = np.where(left, xn, x2), np.where(left, x1, xn)
+        f1, f2 = np.where(left, fn, f2), np.where(left, f1, fn)
+    phi = 0.5 * (lo + hi)
+    normal = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    offset = support(shapes, phi)
+    gap = np.minimum(np.sum(normal * A, -1), np.sum(normal * B, -1)) - offset
+    return normal, offset, gap

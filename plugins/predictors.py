@@ -1,0 +1,402 @@
+"""Human-motion predictors over a horizon: CV extrapolation, IMM mode-weighted, ARMA.
+
+All three return a :class:`~hristudy.core.types.Prediction` with ``mean`` (H, 2) positions
+and ``cov`` (H, 2, 2), step ``k`` at ``t + (k + 1) * step`` where ``t`` is the control time.
+When the estimate is older than ``t`` (sensor latency, dropouts) they first extrapolate from
+``estimate.t`` to ``t`` with the same model.
+
+- ``cv``: the paper's single-model extrapolation, eq. (9), with the covariance propagated
+  through the constant-velocity model and its process noise (eqs. 1a, 2a, 2c-2d).
+- ``imm``: the paper's IMM prediction, eq. (4): each mode's posterior is propagated with its
+  own model and the positions are combined with the mode probabilities. As in eq. (4a) the
+  mode probabilities are the current ones ``mu_j(k)``, held fixed over the horizon (the paper
+  neither re-mixes nor propagates them through the transition matrix). The combined
+  covariance is the moment-matched mixture ``sum_j mu_j (P_j + (x_j - x)(x_j - x)^T)``.
+- ``arma``: the paper's future work. ARIMA(p, 1, q) with drift per coordinate on the recent
+  estimated positions, resampled at the prediction step (statsmodels).
+
+The process noise of a step of ``dt`` seconds is :func:`~.estimators.process_noise`
+(``q_sigma**2`` per nominal ``period``, scaled by ``dt / period``), the same construction
+the estimators use, so with equal parameters the predictor continues the filter's model.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import deque
+from typing import ClassVar
+
+import numpy as np
+
+from hristudy.core.components import Predictor
+from hristudy.core.hookspecs import hookimpl
+from hristudy.core.params import ParamSchema, param
+from hristudy.core.types import Estimate, Participant, Prediction, World
+
+from .estimators import LABELS, cv_matrix, process_noise, turn_matrix
+
+__all__ = ["ARMAPredictor", "CVPredictor", "IMMPredictor"]
+
+_POS = slice(0, 3, 2)  # x, y in LABELS order
+_TIME_TOL = 1e-9
+
+
+def _state_index(estimate: Estimate) -> np.ndarray:
+    """Indices that reorder the estimate's state to ``(x, vx, y, vy)``."""
+    labels = estimate.labels or LABELS
+    try:
+        return np.array([labels.index(name) for name in LABELS])
+    except ValueError:
+        raise ValueError(
+            f"estimate labels {labels!r} lack one of {LABELS!r}; the predictors need a "
+            "position-velocity estimate (estimate:position-velocity2d)"
+        ) from None
+
+
+def _lead_time(estimate: Estimate, t: float) -> float:
+    lead = t - estimate.t
+    if lead < -_TIME_TOL:
+        raise ValueError(f"estimate at t={estimate.t} is later than the control time t={t}")
+    return max(lead, 0.0)
+
+
+class _HorizonParams(ParamSchema):
+    step: float = param(0.5, gt=0, doc="Horizon step (s) (REFERENCE A: 0.5 s).")
+    horizon: int = param(5, ge=1, le=10_000, doc="Number of horizon steps (REFERENCE A: 5).")
+    period: float = param(
+        0.05, gt=0, doc="Nominal period (s) at which q_sigma applies (as in the estimators)."
+    )
+    q_sigma: float = param(
+        5e-3, ge=0, doc="Process-noise std of each velocity increment per period (m/s)."
+    )
+
+
+def _propagate(
+    x: np.ndarray,
+    P: np.ndarray,
+    F_lead: np.ndarray,
+    Q_lead: np.ndarray,
+    F: np.ndarray,
+    Q: np.ndarray,
+    horizon: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Propagate stacked modes ``x`` (m, 4), ``P`` (m, 4, 4) over the lead then ``horizon`` steps.
+
+    Returns the full states (horizon, m, 4) and covariances (horizon, m, 4, 4).
+    """
+    Ft, Ft_lead = F.transpose(0, 2, 1), F_lead.transpose(0, 2, 1)
+    x = (F_lead @ x[:, :, None])[:, :, 0]
+    P = F_lead @ P @ Ft_lead + Q_lead
+    xs = np.empty((horizon, *x.shape))
+    Ps = np.empty((horizon, *P.shape))
+    for k in range(horizon):
+        x = (F @ x[:, :, None])[:, :, 0]
+        P = F @ P @ Ft + Q
+        xs[k], Ps[k] = x, P
+    return xs, Ps
+
+
+class CVPredictor(Predictor):
+    """Constant-velocity extrapolation, eq. (9), with covariance through the CV model.
+
+    ``z(k+i+1) = z(k+i) + v(k+i) T``, ``v(k+i+1) = v(k+i)`` starting from the estimate
+    (eqs. 9a-9d) with ``T = step``; ``P <- A_U P A_U^T + Bw Qw Bw^T`` per step.
+    """
+
+    name: ClassVar[str] = "cv"
+    requires: ClassVar[frozenset[str]] = frozenset({"estimate:position-velocity2d"})
+    provides: ClassVar[frozenset[str]] = frozenset({"prediction:mean", "prediction:cov"})
+
+    class Params(_HorizonParams):
+        pass
+
+    def __init__(self, **params: object) -> None:
+        super().__init__(**params)
+        p = self.params
+        self._F = cv_matrix(p.step)[None]
+        self._Q = process_noise(p.step, p.q_sigma**2, p.period)[None]
+
+    def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
+        """Nothing to forget: the predictor is stateless."""
+
+    def predict(self, estimate: Estimate, t: float) -> Prediction:
+        """Extrapolate the estimate to ``t`` and over the horizon.
+
+        Parameters
+        ----------
+        estimate : Estimate
+            A position-velocity estimate (labels ``x, vx, y, vy`` in any order).
+        t : float
+            Control time (s), ``>= estimate.t``.
+
+        Returns
+        -------
+        Prediction
+            ``mean`` (horizon, 2) and ``cov`` (horizon, 2, 2).
+        """
+        p = self.params
+        idx = _state_index(estimate)
+        x = np.asarray(estimate.mean, dtype=float)[idx]
+        P = np.asarray(estimate.cov, dtype=float)[np.ix_(idx, idx)]
+        lead = _lead_time(estimate, t)
+        F_lead = cv_matrix(lead)[None]
+        Q_lead = process_noise(lead, p.q_sigma**2, p.period)[None]
+        xs, Ps = _propagate(x[None], P[None], F_lead, Q_lead, self._F, self._Q, p.horizon)
+        return Prediction(
+            t=float(t), dt=p.step, mean=xs[:, 0, _POS].copy(), cov=Ps[:, 0, _POS, _POS].copy()
+        )
+
+
+class IMMPredictor(Predictor):
+    """IMM mode-weighted prediction, eq. (4).
+
+    Each mode's posterior (``Estimate.mode_means`` / ``mode_covs``) is propagated with its own
+    model (``"cv"``: eq. 2a; ``"turn"``: eq. 2b with ``turn_rate``) and process noise, starting
+    from the estimate (eq. 4b); the positions are combined with the current mode
+    probabilities (eq. 4a), held fixed over the horizon. Set the model parameters to the
+    estimator's.
+    """
+
+    name: ClassVar[str] = "imm"
+    requires: ClassVar[frozenset[str]] = frozenset(
+        {"estimate:position-velocity2d", "estimate:modes"}
+    )
+    provides: ClassVar[frozenset[str]] = frozenset({"prediction:mean", "prediction:cov"})
+    known_modes: ClassVar[tuple[str, ...]] = ("cv", "turn")
+
+    class Params(_HorizonParams):
+        turn_rate: float = param(
+            0.1,
+            ge=-math.pi,
+            le=math.pi,
+            doc="Turn rate of the 'turn' mode (rad/s, positive = counter-clockwise).",
+        )
+        turn_q_factor: float = param(
+            2.0, ge=0, doc="Turn mode's Qw as a multiple of q_sigma^2 (2014 code: 2)."
+        )
+
+    def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
+        """Nothing to forget: the predictor is stateless."""
+
+    def _model(self, mode: str, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        if mode == "cv":
+            return cv_matrix(dt), process_noise(dt, p.q_sigma**2, p.period)
+        if mode == "turn":
+            q = p.turn_q_factor * p.q_sigma**2
+            return turn_matrix(p.turn_rate, dt), process_noise(dt, q, p.period)
+        raise ValueError(
+            f"predictor 'imm' knows the modes {self.known_modes!r}, "
+            f"the estimate has mode {mode!r}"
+        )
+
+    def _models(self, modes: tuple[str, ...], dt: float) -> tuple[np.ndarray, np.ndarray]:
+        pairs = [self._model(m, dt) for m in modes]
+        return np.stack([f for f, _ in pairs]), np.stack([q for _, q in pairs])
+
+    def predict(self, estimate: Estimate, t: float) -> Prediction:
+        """Propagate every mode, then combine with the mode probabilities (eq. 4a).
+
+        Parameters
+        ----------
+        estimate : Estimate
+            An estimate with ``mode_probs``, ``mode_names``, ``mode_means``, ``mode_covs``.
+        t : float
+            Control time (s), ``>= estimate.t``.
+
+        Returns
+        -------
+        Prediction
+            ``mean`` (horizon, 2) and ``cov`` (horizon, 2, 2) of the moment-matched mixture.
+        """
+        if estimate.mode_probs is None or estimate.mode_means is None or estimate.mode_covs is None:
+            raise ValueError(
+                "predictor 'imm' needs an estimate with mode probabilities and mode-conditioned "
+                "moments (estimate:modes), e.g. from estimator 'imm'"
+            )
+        p = self.params
+        idx = _state_index(estimate)
+        mu = np.asarray(estimate.mode_probs, dtype=float)
+        x = np.asarray(estimate.mode_means, dtype=float)[:, idx]
+        P = np.asarray(estimate.mode_covs, dtype=float)[:, idx][:, :, idx]
+        F_lead, Q_lead = self._models(estimate.mode_names, _lead_time(estimate, t))
+        F, Q = self._models(estimate.mode_names, p.step)
+        xs, Ps = _propagate(x, P, F_lead, Q_lead, F, Q, p.horizon)
+        pos = xs[:, :, _POS]  # (H, m, 2)
+        mean = np.einsum("j,kjd->kd", mu, pos)
+        d = pos - mean[:, None, :]
+        cov = np.einsum("j,kjab->kab", mu, Ps[:, :, _POS, _POS]) + np.einsum(
+            "j,kja,kjb->kab", mu, d, d
+        )
+        return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov)
+
+
+class ARMAPredictor(Predictor):
+    """ARIMA(p, 1, q) with drift per coordinate, on the recent estimated positions.
+
+    The predictor keeps the estimated positions it is shown by :meth:`observe`, resamples
+    the last ``window`` of them at the horizon step (linear interpolation, ending at the
+    latest estimate) and models each coordinate as ARIMA(p, 1, q) with a drift term: an
+    ARMA(p, q) on the displacement per step around a mean velocity. Differencing is needed
+    because a walking person's position is not stationary (an ARMA on positions reverts to
+    its mean, i.e. predicts stopping); the drift makes a straight walk extrapolate linearly.
+    The forecast variance per coordinate, plus the estimate's position covariance, is the
+    predicted covariance (coordinates independent).
+
+    Parameters are refitted (maximum likelihood, statsmodels) every ``refit_every`` calls of
+    :meth:`predict`; in between the last parameters are applied to the current window.
+    Until ``min_history`` resampled points exist, or when a fit fails or forecasts a
+    non-finite value, the prediction is the ``cv`` predictor's with the same step, horizon
+    and noise; ``last_method`` says which was used and ``n_fallbacks`` counts the fallbacks.
+    """
+
+    name: ClassVar[str] = "arma"
+    requires: ClassVar[frozenset[str]] = frozenset({"estimate:position-velocity2d"})
+    provides: ClassVar[frozenset[str]] = frozenset({"prediction:mean", "prediction:cov"})
+
+    class Params(_HorizonParams):
+        ar_order: int = param(1, ge=0, le=5, doc="AR order p of the displacement model.")
+        ma_order: int = param(1, ge=0, le=5, doc="MA order q of the displacement model.")
+        window: int = param(
+            20, ge=5, le=1000, doc="Resampled history used for fitting (points at 'step')."
+        )
+        min_history: int = param(
+            10, ge=3, le=1000, doc="Resampled points needed before ARMA replaces CV fallback."
+        )
+        refit_every: int = param(5, ge=1, doc="Refit the parameters every this many predictions.")
+
+    def __init__(self, **params: object) -> None:
+        super().__init__(**params)
+        p = self.params
+        self._fallback = CVPredictor(
+            step=p.step, horizon=p.horizon, period=p.period, q_sigma=p.q_sigma
+        )
+        self._span = (max(p.window, p.min_history) + 1) * p.step
+        self._clear()
+
+    def _clear(self) -> None:
+        self._history: deque[tuple[float, float, float]] = deque()
+        self._fitted: list[np.ndarray] | None = None
+        self._since_fit = 0
+        self.last_method = ""
+        self.n_fallbacks = 0
+
+    def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
+        """Forget the history and the fitted parameters."""
+        self._clear()
+
+    def observe(self, estimate: Estimate) -> None:
+        """Record the estimated position (drops what is older than the window needs)."""
+        idx = _state_index(estimate)
+        mean = np.asarray(estimate.mean, dtype=float)
+        t = float(estimate.t)
+        if self._history and t <= self._history[-1][0]:
+            if t < self._history[-1][0]:
+                return  # out of order: ignore
+            self._history.pop()
+        self._history.append((t, float(mean[idx[0]]), float(mean[idx[2]])))
+        while self._history and self._history[0][0] < t - self._span:
+            self._history.popleft()
+
+    def predict(self, estimate: Estimate, t: float) -> Prediction:
+        """Forecast each coordinate over the horizon, or fall back to CV extrapolation.
+
+        Parameters
+        ----------
+        estimate : Estimate
+            The latest estimate (added to the history if :meth:`observe` did not see it).
+        t : float
+            Control time (s), ``>= estimate.t``.
+
+        Returns
+        -------
+        Prediction
+            ``mean`` (horizon, 2) and ``cov`` (horizon, 2, 2).
+        """
+        p = self.params
+        lead = _lead_time(estimate, t)
+        if not self._history or self._history[-1][0] < estimate.t:
+            self.observe(estimate)
+        grid = self._resampled(float(estimate.t))
+        forecast = None
+        if grid is not None and len(grid) >= p.min_history:
+            forecast = self._forecast(grid, lead)
+        if forecast is None:
+            self.last_method = "cv"
+            self.n_fallbacks += 1
+            return self._fallback.predict(estimate, t)
+        self.last_method = "arma"
+        mean, var = forecast
+        idx = _state_index(estimate)
+        cov_est = np.asarray(estimate.cov, dtype=float)[np.ix_(idx, idx)][_POS, _POS]
+        cov = np.zeros((p.horizon, 2, 2))
+        cov[:, 0, 0], cov[:, 1, 1] = var[:, 0], var[:, 1]
+        return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov + cov_est)
+
+    def _resampled(self, anchor: float) -> np.ndarray | None:
+        p = self.params
+        times = np.fromiter((h[0] for h in self._history), float, len(self._history))
+        n = min(p.window, int(math.floor((anchor - times[0]) / p.step + _TIME_TOL)) + 1)
+        if n < 2:
+            return None
+        grid_t = anchor - p.step * np.arange(n - 1, -1, -1)
+        xy = np.array([(h[1], h[2]) for h in self._history])
+        return np.column_stack([np.interp(grid_t, times, xy[:, i]) for i in range(2)])
+
+    def _forecast(self, grid: np.ndarray, lead: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Mean and variance (horizon, 2) at lead + (k+1) step past the last grid point."""
+        p = self.params
+        refit = self._fitted is None or self._since_fit + 1 >= p.refit_every
+        self._since_fit = 0 if refit else self._since_fit + 1
+        n_ahead = p.horizon + math.ceil(lead / p.step - _TIME_TOL)
+        # forecast points are at offsets 1..n_ahead steps; offset 0 is the last grid point
+        offsets = lead / p.step + np.arange(1, p.horizon + 1)
+        steps = np.arange(n_ahead + 1)
+        mean, var = np.empty((p.horizon, 2)), np.empty((p.horizon, 2))
+        params = []
+        for i in range(2):
+            series = grid[:, i] - grid[-1, i]  # relative positions: better conditioned
+            if np.ptp(np.diff(series)) < 1e-9:
+                self._fitted = None  # (nearly) constant velocity: CV is exact, ARMA degenerate
+                return None
+            stored = None if refit or self._fitted is None else self._fitted[i]
+            result = _arima(series, p.ar_order, p.ma_order, stored, n_ahead)
+            if result is None:
+                self._fitted = None
+                return None
+            f_mean, f_var, fitted = result
+            params.append(fitted)
+            mean[:, i] = np.interp(offsets, steps, np.r_[0.0, f_mean]) + grid[-1, i]
+            var[:, i] = np.interp(offsets, steps, np.r_[0.0, f_var])
+        self._fitted = params
+        return mean, var
+
+
+def _arima(
+    series: np.ndarray, p: int, q: int, params: np.ndarray | None, n_ahead: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Fit (or, given ``params``, filter) ARIMA(p, 1, q) with drift and forecast ``n_ahead``."""
+    from statsmodels.tsa.arima.model import ARIMA  # heavy import, only when used
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = ARIMA(series, order=(p, 1, q), trend="t")
+            result = model.fit() if params is None else model.filter(params)
+            forecast = result.get_forecast(n_ahead)
+            f_mean = np.asarray(forecast.predicted_mean, dtype=float)
+            f_var = np.asarray(forecast.var_pred_mean, dtype=float)
+    except Exception:  # any statsmodels failure (singular fit, bad start) -> CV fallback
+        return None
+    if not (np.all(np.isfinite(f_mean)) and np.all(np.isfinite(f_var))):
+        return None
+    return f_mean, f_var, np.asarray(result.params, dtype=float)
+
+
+@hookimpl
+def hristudy_register_components(registry) -> None:  # noqa: ANN001 - pluggy hook
+    """Register the shipped predictors."""
+    registry.add(CVPredictor)
+    registry.add(IMMPredictor)
+    registry.add(ARMAPredictor)

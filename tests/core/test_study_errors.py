@@ -1,0 +1,94 @@
+"""Bad study files: exit status 2, the key path and the line, nothing written."""
+
+import re
+
+import pytest
+
+from hristudy.core.cli import main
+
+
+def _broken(toy_text: str, old: str, new: str) -> str:
+    assert old in toy_text
+    return toy_text.replace(old, new, 1)
+
+
+CASES = {
+    "unknown key": (
+        "[schedule]\nsensor_rate = 10.0",
+        "[schedule]\nsensor_rat = 10.0",
+        r"toy\.toml:\d+: schedule\.sensor_rat: unknown key; did you mean 'sensor_rate'\?",
+    ),
+    "wrong type": (
+        "count = 4",
+        'count = "four"',
+        r"toy\.toml:\d+: participants\.count: .*integer.*got 'four'",
+    ),
+    "out of range": (
+        "near = { planner = { gap = 0.5 } }",
+        "near = { planner = { gap = -0.5 } }",
+        r"toy\.toml:\d+: factors\.gap\.near\.planner\.gap: must be >= 0, got -0\.5",
+    ),
+    "unknown plugin": (
+        'planner = "toy-follow"',
+        'planner = "toy-folow"',
+        r"defaults\.planner: unknown planner 'toy-folow'; did you mean 'toy-follow'\?",
+    ),
+    "incompatible": (
+        'planner = "toy-follow"',
+        'planner = "toy-needs-goals"',
+        r"conditions\.near\+tight: planner 'toy-needs-goals' needs 'prediction:goal_probs', "
+        r"which predictor 'toy-cv' does not provide",
+    ),
+    "unknown component parameter": (
+        "length = 6.0",
+        "lenght = 6.0",
+        r"toy\.toml:\d+: world\.lenght: unknown key; did you mean 'length'\?",
+    ),
+    "schedule faster than simulator": (
+        "sensor_rate = 10.0",
+        "sensor_rate = 100.0",
+        r"schedule\.sensor_rate: must be <= the simulator step rate 20 Hz, got 100",
+    ),
+    "unknown trait": (
+        "speed = { dist",
+        "sped = { dist",
+        r"participants\.traits\.sped: simulator 'toy-walker' has no trait 'sped'; "
+        r"did you mean 'speed'\?",
+    ),
+    "toml syntax": ("count = 4", "count = = 4", r"TOML syntax error: .*line \d+"),
+}
+
+
+@pytest.mark.parametrize("case", CASES, ids=list(CASES))
+def test_bad_study_exits_2_naming_the_key(case, toy_text, write_study, tmp_path, capsys):
+    old, new, pattern = CASES[case]
+    path = write_study(_broken(toy_text, old, new), "toy.toml")
+    out = tmp_path / "run"
+    for command in (["validate", str(path)], ["run", str(path), "--out", str(out)]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert re.search(pattern, " ".join(err.split())), err
+    assert not out.exists()
+
+
+def test_line_number_points_at_the_key(toy_text, write_study, capsys):
+    text = _broken(toy_text, "count = 4", "count = 0")
+    path = write_study(text, "toy.toml")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    line = next(i for i, s in enumerate(text.splitlines(), 1) if s.startswith("count = 0"))
+    assert f"toy.toml:{line}: participants.count: must be >= 1, got 0" in err
+
+
+def test_all_problems_reported_together(toy_text, write_study, capsys):
+    text = _broken(toy_text, "count = 4", "count = 0")
+    text = _broken(text, "length = 6.0", "length = -1.0")
+    path = write_study(text)
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "participants.count" in err
+
+
+def test_missing_file_is_bad_input(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nope.toml")]) == 2
+    assert "cannot read study file" in capsys.readouterr().err
