@@ -19,7 +19,7 @@ from . import __version__
 from .executor import ExecutorConfig, PluginConfig
 from .params import param_table
 from .registry import Plugins, RegistryError, load_plugins
-from .study.resolve import StudyError, StudyPlan, load_study
+from .study.resolve import StudyError, StudyPlan
 
 __all__ = ["main"]
 
@@ -84,9 +84,7 @@ def _parser(plugins: Plugins) -> argparse.ArgumentParser:
     report.add_argument(
         "--study", type=Path, help="study file whose analyses to use (default: RUN/study.toml)"
     )
-    report.add_argument(
-        "--format", choices=["table", "markdown", "csv", "json"], default="table"
-    )
+    report.add_argument("--format", choices=["table", "markdown", "csv", "json"], default="table")
     report.add_argument("--plots", action="store_true", help="write PNG plots to RUN/plots")
     report.set_defaults(func=_cmd_report)
 
@@ -244,9 +242,7 @@ def _cmd_plugins(args: argparse.Namespace, plugins: Plugins, argv: list[str]) ->
         for column in ("name", "plugin", "parameter", "default", "bounds", "doc"):
             table.add_column(column, overflow="fold")
         for name, cls in registry.items(kind):
-            rows = param_table(cls.Params) or [
-                {"name": "", "default": "", "bounds": {}, "doc": ""}
-            ]
+            rows = param_table(cls.Params) or [{"name": "", "default": "", "bounds": {}, "doc": ""}]
             for i, row in enumerate(rows):
                 bounds = ", ".join(f"{k} {v:g}" for k, v in row["bounds"].items())
                 table.add_row(

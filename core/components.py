@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
 
 import numpy as np
+
 from .params import NoParams, Parameterised
 from .types import (
     Action,
@@ -156,7 +157,7 @@ class Predictor(Component):
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Forget the previous episode."""
 
-    def observe(self, estimate: Estimate) -> None:  # noqa: B027 - optional hook
+    def observe(self, estimate: Estimate) -> None:
         """Receive every new estimate (for predictors that keep a history)."""
 
     @abstractmethod
@@ -188,7 +189,7 @@ class Planner(Component):
         estimator.
         """
 
-    def learn(self, outcome: TrialOutcome) -> None:  # noqa: B027 - optional hook
+    def learn(self, outcome: TrialOutcome) -> None:
         """Receive a finished trial's outcome (called only when ``learns`` is true)."""
 
 

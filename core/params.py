@@ -23,8 +23,8 @@ from pydantic_core import PydanticUndefined
 __all__ = [
     "NoParams",
     "ParamSchema",
-    "Parameterised",
     "ParameterError",
+    "Parameterised",
     "format_validation_error",
     "param",
     "param_table",
@@ -171,7 +171,9 @@ def format_validation_error(
         kind = err["type"]
         template = _MESSAGES.get(kind)
         if template is not None:
-            ctx = {k: f"{v:g}" if isinstance(v, float) else v for k, v in err.get("ctx", {}).items()}
+            ctx = {
+                k: f"{v:g}" if isinstance(v, float) else v for k, v in err.get("ctx", {}).items()
+            }
             message = template.format(**ctx)
         else:
             message = err["msg"][0].lower() + err["msg"][1:]

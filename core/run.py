@@ -77,4 +77,6 @@ def run_study(
     folder.write_manifest(
         manifest(plan, started=started, ended=now(), argv=argv, executor=executor.kind)
     )
-    return RunOutcome(folder, table, failures, ran=len(todo), skipped=len(plan.sessions) - len(todo))
+    return RunOutcome(
+        folder, table, failures, ran=len(todo), skipped=len(plan.sessions) - len(todo)
+    )

@@ -52,8 +52,7 @@ class Schedule:
             rate = getattr(self, key)
             if rate * dt > 1 + _EPS:
                 problems.append(
-                    f"{where}.{key}: must be <= the simulator step rate {1 / dt:g} Hz, "
-                    f"got {rate:g}"
+                    f"{where}.{key}: must be <= the simulator step rate {1 / dt:g} Hz, got {rate:g}"
                 )
         return problems
 

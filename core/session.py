@@ -152,8 +152,9 @@ def _metrics(
     for source, columns in sources:
         for column, value in columns.items():
             if column in values:
-                raise ValueError(f"{source} computes column {column!r}, which another metric "
-                                 "already computes")
+                raise ValueError(
+                    f"{source} computes column {column!r}, which another metric already computes"
+                )
             values[column] = float(value) if value is not None else math.nan
     return values, series
 

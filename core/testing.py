@@ -17,10 +17,10 @@ plugins (the first registered class whose capabilities fit) unless given with
 from __future__ import annotations
 
 import copy
+import itertools
 import pickle
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, fields, is_dataclass
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -146,8 +146,11 @@ class _Harness:
             for cap in value:
                 family = cap.split(":", 1)[0]
                 if family not in PROVIDER_OF_FAMILY or ":" not in cap:
-                    raise _fail(cls, f"{attr} has {cap!r}: capabilities are 'family:what' "
-                                f"with family in {sorted(PROVIDER_OF_FAMILY)}")
+                    raise _fail(
+                        cls,
+                        f"{attr} has {cap!r}: capabilities are 'family:what' "
+                        f"with family in {sorted(PROVIDER_OF_FAMILY)}",
+                    )
         for row in param_table(cls.Params):
             if not row["doc"]:
                 raise _fail(cls, f"parameter {row['name']!r} has no doc")
@@ -190,46 +193,39 @@ class _Harness:
         for kind, value in (self._partners or {}).items():
             chosen[kind] = value if isinstance(value, tuple) else (value, {})
         chosen[self.cls.kind] = (self.cls, self.params)
-        registry = self._registry
-        for kind in ("simulator", "planner", "predictor", "estimator"):
-            if kind in chosen or not self._needed(kind, chosen):
-                continue
-            registry = registry or load_plugins().registry
-            found = self._find(kind, chosen, registry)
+        missing = [k for k in KINDS if k not in chosen]
+        if missing:
+            registry = self._registry or load_plugins().registry
+            found = _first_fit({k: c for k, (c, _) in chosen.items()}, missing, registry)
             if found is None:
-                raise _fail(self.cls, f"no installed {kind} fits it; pass partners={{{kind!r}: ...}}")
-            chosen[kind] = (found, {})
+                raise _fail(
+                    self.cls,
+                    f"no combination of installed {', '.join(missing)} components fits it; "
+                    "pass partners={kind: class}",
+                )
+            chosen |= {k: (c, {}) for k, c in found.items()}
         problems = unmet_requirements({k: c for k, (c, _) in chosen.items()})
         if problems:
             raise _fail(self.cls, "partners do not fit: " + "; ".join(problems))
         return chosen
 
-    def _needed(self, kind: str, chosen: Mapping[str, Any]) -> bool:
-        if kind in ("simulator", "planner"):
-            return True
-        needs = {cap.split(":")[0] for c, _ in chosen.values() for cap in c.requires}
-        if kind == "estimator":
-            return "estimate" in needs or "predictor" in chosen
-        return "prediction" in needs or self.cls.kind == "estimator"
-
-    def _find(self, kind: str, chosen: Mapping[str, Any], registry: Registry) -> type | None:
-        for _, candidate in registry.items(kind):
-            trial = {k: c for k, (c, _) in chosen.items()} | {kind: candidate}
-            present = {k: v for k, v in trial.items() if k in ("simulator", kind) or k in chosen}
-            if not unmet_requirements(present) and not _needs_missing(present):
-                return candidate
-        return None
-
     def _episode(self, objects: Mapping[str, Any], seed: int = 0) -> Any:
         sim = objects["simulator"]
         schedule = Schedule(
-            sensor_rate=min(20.0, 1 / sim.dt), control_rate=min(4.0, 1 / sim.dt),
-            dropout=0.1, max_time=self.max_time,
+            sensor_rate=min(20.0, 1 / sim.dt),
+            control_rate=min(4.0, 1 / sim.dt),
+            dropout=0.1,
+            max_time=self.max_time,
         )
         streams = EpisodeStreams(*(np.random.default_rng([seed, i]) for i in range(6)))
         return run_episode(
-            sim, objects.get("estimator"), objects.get("predictor"), objects["planner"],
-            schedule, Participant(id=0, traits=_default_traits(sim)), streams,
+            sim,
+            objects.get("estimator"),
+            objects.get("predictor"),
+            objects["planner"],
+            schedule,
+            Participant(id=0, traits=_default_traits(sim)),
+            streams,
         )
 
     def _build(self) -> dict[str, Any]:
@@ -238,9 +234,14 @@ class _Harness:
     def _recorded(self, objects: Mapping[str, Any], seed: int = 0) -> list[tuple[str, Any]]:
         calls: list[tuple[str, Any]] = []
         target = objects[self.cls.kind]
-        for method in (*METHOD_OF_KIND[self.cls.kind], "reset"):
+        methods = (*METHOD_OF_KIND[self.cls.kind], "reset")
+        for method in methods:
             _record_calls(target, method, calls)
-        self._episode(objects, seed)
+        try:
+            self._episode(objects, seed)
+        finally:
+            for method in methods:  # back to the class's methods (instances stay picklable)
+                delattr(target, method)
         return calls
 
     def check_outputs(self) -> None:
@@ -279,25 +280,38 @@ class _Harness:
     def check_picklable(self) -> None:
         objects = self._build()
         target = objects[self.cls.kind]
-        try:
-            fresh = pickle.loads(pickle.dumps(target))
-        except Exception as exc:
-            raise _fail(self.cls, f"cannot be pickled: {exc!r}") from exc
+        fresh = self._roundtrip(target, "before an episode")
         expected = self._recorded(objects, seed=5)
-        used = pickle.loads(pickle.dumps(target))
+        used = self._roundtrip(target, "after an episode")
         for clone, label in ((fresh, "before"), (used, "after")):
             again = self._recorded({**objects, self.cls.kind: clone}, seed=5)
             if not _same(expected, again):
                 raise _fail(self.cls, f"a copy pickled {label} an episode behaves differently")
 
+    def _roundtrip(self, target: Any, when: str) -> Any:
+        try:
+            return pickle.loads(pickle.dumps(target))
+        except Exception as exc:
+            raise _fail(self.cls, f"cannot be pickled {when}: {exc!r}") from exc
 
-def _needs_missing(chosen: Mapping[str, type]) -> bool:
-    return any(
-        PROVIDER_OF_FAMILY[cap.split(":")[0]] not in chosen
-        for c in chosen.values()
-        for cap in c.requires
-        if cap.split(":")[0] in PROVIDER_OF_FAMILY
-    )
+
+def _first_fit(
+    chosen: Mapping[str, type], missing: list[str], registry: Registry
+) -> dict[str, type] | None:
+    """The first registered partners (estimator and predictor optional) that fit."""
+    options = []
+    for kind in missing:
+        candidates: list[type | None] = [cls for _, cls in registry.items(kind)]
+        if kind in ("estimator", "predictor"):
+            candidates.append(None)
+        options.append(candidates)
+    for combo in itertools.product(*options):
+        trial = dict(chosen) | {k: c for k, c in zip(missing, combo, strict=True) if c}
+        if "predictor" in trial and "estimator" not in trial:
+            continue
+        if not unmet_requirements(trial):
+            return {k: c for k, c in trial.items() if k in missing}
+    return None
 
 
 def _default_traits(sim: Any) -> dict[str, Any]:
@@ -317,19 +331,23 @@ def _record_calls(target: Any, method: str, calls: list) -> None:
         calls.append((method, (copy.deepcopy((args, _plain(kwargs))), copy.deepcopy(result))))
         return result
 
-    setattr(target, method, partial(recorder))
+    setattr(target, method, recorder)
 
 
 def _plain(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     # rng arguments are compared by their state, not identity
-    return {k: (v.bit_generator.state if isinstance(v, np.random.Generator) else v)
-            for k, v in kwargs.items()}
+    return {
+        k: (v.bit_generator.state if isinstance(v, np.random.Generator) else v)
+        for k, v in kwargs.items()
+    }
 
 
 def _same(a: Any, b: Any) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return (
-            isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
+            isinstance(a, np.ndarray)
+            and isinstance(b, np.ndarray)
+            and a.shape == b.shape
             and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
         )
     if is_dataclass(a) and not isinstance(a, type):
@@ -340,7 +358,8 @@ def _same(a: Any, b: Any) -> bool:
         return isinstance(b, Mapping) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)):
         return (
-            isinstance(b, (list, tuple)) and len(a) == len(b)
+            isinstance(b, (list, tuple))
+            and len(a) == len(b)
             and all(_same(x, y) for x, y in zip(a, b, strict=True))
         )
     if isinstance(a, float) and isinstance(b, float):
@@ -375,7 +394,7 @@ def _probs(p: Any, n: int | None, what: str) -> str:
 def _contract_problem(
     cls: type, method: str, args: Any, result: Any, objects: Mapping[str, Any]
 ) -> str:
-    (positional, kwargs) = args
+    positional = args[0]
     if method == "reset":
         if cls.kind == "simulator" and not isinstance(result, World):
             return f"must return a World, got {type(result).__name__}"

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+
 @dataclass(frozen=True)
 class Participant:
     """A simulated participant in one session.

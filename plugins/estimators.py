@@ -44,7 +44,7 @@ stamps without dropouts it agrees with filterpy to 1e-9 (tests) and is several t
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -52,6 +52,9 @@ from hristudy.core.components import Estimator
 from hristudy.core.hookspecs import hookimpl
 from hristudy.core.params import ParamSchema, param
 from hristudy.core.types import Estimate, Observation, Participant, World
+
+if TYPE_CHECKING:
+    from hristudy.core.registry import Registry
 
 __all__ = [
     "LABELS",
@@ -460,7 +463,7 @@ class IMMEstimator(Estimator):
 
 
 @hookimpl
-def hristudy_register_components(registry) -> None:  # noqa: ANN001 - pluggy hook
+def hristudy_register_components(registry: Registry) -> None:
     """Register the shipped estimators."""
     registry.add(KalmanCV)
     registry.add(IMMEstimator)

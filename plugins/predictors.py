@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections import deque
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from hristudy.core.params import ParamSchema, param
 from hristudy.core.types import Estimate, Participant, Prediction, World
 
 from .estimators import LABELS, cv_matrix, process_noise, turn_matrix
+
+if TYPE_CHECKING:
+    from hristudy.core.registry import Registry
 
 __all__ = ["ARMAPredictor", "CVPredictor", "IMMPredictor"]
 
@@ -187,8 +190,7 @@ class IMMPredictor(Predictor):
             q = p.turn_q_factor * p.q_sigma**2
             return turn_matrix(p.turn_rate, dt), process_noise(dt, q, p.period)
         raise ValueError(
-            f"predictor 'imm' knows the modes {self.known_modes!r}, "
-            f"the estimate has mode {mode!r}"
+            f"predictor 'imm' knows the modes {self.known_modes!r}, the estimate has mode {mode!r}"
         )
 
     def _models(self, modes: tuple[str, ...], dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -337,7 +339,7 @@ class ARMAPredictor(Predictor):
     def _resampled(self, anchor: float) -> np.ndarray | None:
         p = self.params
         times = np.fromiter((h[0] for h in self._history), float, len(self._history))
-        n = min(p.window, int(math.floor((anchor - times[0]) / p.step + _TIME_TOL)) + 1)
+        n = min(p.window, math.floor((anchor - times[0]) / p.step + _TIME_TOL) + 1)
         if n < 2:
             return None
         grid_t = anchor - p.step * np.arange(n - 1, -1, -1)
@@ -395,7 +397,7 @@ def _arima(
 
 
 @hookimpl
-def hristudy_register_components(registry) -> None:  # noqa: ANN001 - pluggy hook
+def hristudy_register_components(registry: Registry) -> None:
     """Register the shipped predictors."""
     registry.add(CVPredictor)
     registry.add(IMMPredictor)

@@ -65,9 +65,7 @@ def williams_rows(n: int) -> list[list[int]]:
     return rows
 
 
-def condition_orders(
-    names: Sequence[str], count: int, scheme: str, seed: int
-) -> list[list[str]]:
+def condition_orders(names: Sequence[str], count: int, scheme: str, seed: int) -> list[list[str]]:
     """The order of conditions for each of ``count`` participants."""
     n = len(names)
     if scheme == "fixed":

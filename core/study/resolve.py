@@ -20,7 +20,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from .. import __version__
-from ..components import KINDS, Simulator, unmet_requirements
+from ..components import Simulator, unmet_requirements
 from ..params import ParameterError, format_validation_error
 from ..registry import Plugins, RegistryError, load_plugins
 from ..scheduler import Schedule
@@ -281,8 +281,7 @@ class _Resolver:
         for name, overrides, levels, where in raw:
             if name in seen:
                 self.problems.append(
-                    f"conditions.{name}: a written-out condition and a crossed one share "
-                    "this name"
+                    f"conditions.{name}: a written-out condition and a crossed one share this name"
                 )
                 continue
             seen.add(name)

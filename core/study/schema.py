@@ -104,7 +104,9 @@ class Choice(_Strict):
         return self
 
 
-Distribution = Annotated[Constant | Normal | Uniform | LogNormal | Choice, Field(discriminator="dist")]
+Distribution = Annotated[
+    Constant | Normal | Uniform | LogNormal | Choice, Field(discriminator="dist")
+]
 
 
 class Exclusion(_Strict):

@@ -24,7 +24,13 @@ def test_run_writes_the_run_folder(toy_text, write_study, tmp_path, capsys):
     table = pd.read_csv(run / "episodes.csv", keep_default_na=False)
     assert len(table) == 4 * 4 * 2  # participants x conditions x trials
     assert list(table.columns[:8]) == [
-        "participant", "condition", "order", "trial", "excluded", "series_file", "gap",
+        "participant",
+        "condition",
+        "order",
+        "trial",
+        "excluded",
+        "series_file",
+        "gap",
         "estimator",
     ]
     assert {"toy_gap", "toy_est_error", "toy_steps"} <= set(table.columns)
@@ -51,15 +57,17 @@ def test_common_random_numbers_across_conditions(toy_text, write_study, tmp_path
     study = write_study(toy_text)
     assert _run(study, tmp_path / "run", "--workers", "1") == 0
     table = pd.read_csv(tmp_path / "run" / "episodes.csv")
-    steps = table.pivot_table(index=["participant", "trial"], columns="condition",
-                              values="toy_steps")
+    steps = table.pivot_table(
+        index=["participant", "trial"], columns="condition", values="toy_steps"
+    )
     assert (steps.nunique(axis=1) == 1).all()
     assert steps.iloc[:, 0].nunique() > 1  # but participants differ
 
 
 def test_failing_plugin_fails_its_session_only(toy_text, write_study, tmp_path):
-    text = toy_text.replace('planner = "toy-follow"',
-                            'planner = { name = "toy-follow", fail_participant = 2 }')
+    text = toy_text.replace(
+        'planner = "toy-follow"', 'planner = { name = "toy-follow", fail_participant = 2 }'
+    )
     study = write_study(text)
     assert _run(study, tmp_path / "run", "--workers", "2") == 1
     table = pd.read_csv(tmp_path / "run" / "episodes.csv")
@@ -73,7 +81,9 @@ def test_failing_plugin_fails_its_session_only(toy_text, write_study, tmp_path):
     failed = [f for f in stored if f["error"] is not None]
     assert {f["participant"] for f in failed} == {2} and len(failed) == 4
     for f in failed:
-        assert f["error"] == "trial 0: planner 'toy-follow': RuntimeError: planner exploded on purpose"
+        assert (
+            f["error"] == "trial 0: planner 'toy-follow': RuntimeError: planner exploded on purpose"
+        )
         assert "Traceback" in f["traceback"]
 
 
@@ -84,10 +94,21 @@ def _csv(run):
 def test_interrupted_run_resumes_to_the_same_table(toy_text, write_study, tmp_path):
     study = write_study(toy_text)
     assert _run(study, tmp_path / "whole", "--workers", "1") == 0
-    command = [sys.executable, "-m", "hristudy.core.cli", "run", str(study), "--out",
-               str(tmp_path / "cut"), "--workers", "1", "--no-progress"]
-    killed = subprocess.run(command, env={**os.environ, "HRISTUDY_TOY_KILL_AT": "2"},
-                            capture_output=True, check=False)
+    command = [
+        sys.executable,
+        "-m",
+        "hristudy.core.cli",
+        "run",
+        str(study),
+        "--out",
+        str(tmp_path / "cut"),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
+    killed = subprocess.run(
+        command, env={**os.environ, "HRISTUDY_TOY_KILL_AT": "2"}, capture_output=True, check=False
+    )
     assert killed.returncode == -9
     cut = tmp_path / "cut"
     assert not (cut / "episodes.csv").exists()
@@ -127,12 +148,12 @@ def test_report_reanalyses_without_simulating(toy_text, write_study, tmp_path, c
         toy_text + '\n[[analyses]]\ntype = "rm_anova"\nmetric = "toy_gap"\nwithin = "gap"\n',
         "changed.toml",
     )
-    assert main(["report", str(tmp_path / "run"), "--study", str(changed),
-                 "--format", "json"]) == 0
+    assert main(["report", str(tmp_path / "run"), "--study", str(changed), "--format", "json"]) == 0
     records = json.loads(capsys.readouterr().out)
     assert records and any("F" in json.dumps(r) for r in records)
-    assert [p.stat().st_mtime_ns for p in sorted((tmp_path / "run" / "sessions").iterdir())] \
-        == stamps
+    assert [
+        p.stat().st_mtime_ns for p in sorted((tmp_path / "run" / "sessions").iterdir())
+    ] == stamps
     assert main(["report", str(tmp_path / "run"), "--format", "markdown"]) == 0
     assert "toy_gap" in capsys.readouterr().out
 
@@ -151,7 +172,9 @@ def test_exclusions_mark_rows(toy_text, write_study, tmp_path):
     assert _run(study, tmp_path / "run", "--workers", "1") == 0
     table = pd.read_csv(tmp_path / "run" / "episodes.csv", keep_default_na=False)
     assert set(table.loc[table.excluded != "", "participant"]) == {1}
-    assert "participant 1 excluded: sensor failure" in (tmp_path / "run" / "summary.txt").read_text()
+    assert (
+        "participant 1 excluded: sensor failure" in (tmp_path / "run" / "summary.txt").read_text()
+    )
 
 
 @pytest.mark.parametrize("flag", [["--json"], []])

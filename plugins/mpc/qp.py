@@ -1,0 +1,172 @@
+"""Sparse QP with a fixed sparsity pattern and its solver back ends.
+
+The QP is ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` (OSQP's form). Its pattern is fixed
+when the planner is reset; each SQP iteration only changes the values (OSQP ``update``),
+so OSQP factorises the KKT structure once. Other solvers are reached through
+``qpsolvers.solve_qp`` after converting the two-sided rows to ``Gx <= h`` and ``Ax = b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["INF", "Pattern", "QPResult", "QPSolver"]
+
+INF = np.inf
+
+
+class Pattern:
+    """A sparse matrix pattern built entry by entry; values are later set per slot.
+
+    Parameters
+    ----------
+    n_rows, n_cols : int
+        Shape of the matrix.
+    """
+
+    def __init__(self, n_rows: int, n_cols: int) -> None:
+        self.shape = (n_rows, n_cols)
+        self._rows: list[int] = []
+        self._cols: list[int] = []
+
+    def add(self, row: int, col: int) -> int:
+        """Reserve entry ``(row, col)``; return its slot number."""
+        self._rows.append(row)
+        self._cols.append(col)
+        return len(self._rows) - 1
+
+    def finish(self) -> tuple[sp.csc_matrix, np.ndarray]:
+        """Return the CSC matrix (data = slot order) and ``perm``: CSC data index per slot."""
+        n = len(self._rows)
+        rows, cols = np.array(self._rows, int), np.array(self._cols, int)
+        if len(set(zip(rows.tolist(), cols.tolist(), strict=True))) != n:
+            raise ValueError("duplicate entries in the QP pattern")
+        m = sp.csc_matrix((np.arange(1, n + 1, dtype=float), (rows, cols)), shape=self.shape)
+        m.sort_indices()
+        perm = np.empty(n, int)
+        perm[m.data.astype(int) - 1] = np.arange(n)
+        return m, perm
+
+
+@dataclass
+class QPResult:
+    """Outcome of one QP solve."""
+
+    status: str  # "solved", "infeasible" or "failed"
+    x: np.ndarray | None
+    y: np.ndarray | None = None
+    iters: int = 0
+    info: dict = field(default_factory=dict)
+
+
+class QPSolver:
+    """Solve QPs of one fixed pattern repeatedly.
+
+    Parameters
+    ----------
+    P_pattern, A_pattern : scipy.sparse.csc_matrix
+        Patterns (``P`` upper triangular), with ``perm`` arrays mapping slot to data index.
+    P_perm, A_perm : np.ndarray
+        From :meth:`Pattern.finish`.
+    solver : str
+        ``"osqp"`` uses the OSQP Python API directly (setup once, then ``update``); any other
+        name is passed to ``qpsolvers.solve_qp``.
+    via_qpsolvers : bool
+        Route ``"osqp"`` through qpsolvers as well (for cross-checks).
+    eps : float
+        Absolute and relative tolerance of the QP solver.
+    """
+
+    def __init__(
+        self,
+        P_pattern: sp.csc_matrix,
+        P_perm: np.ndarray,
+        A_pattern: sp.csc_matrix,
+        A_perm: np.ndarray,
+        solver: str = "osqp",
+        via_qpsolvers: bool = False,
+        eps: float = 1e-6,
+    ) -> None:
+        self.P, self.P_perm = P_pattern.copy(), P_perm
+        self.A, self.A_perm = A_pattern.copy(), A_perm
+        self.solver = solver
+        self.direct = solver == "osqp" and not via_qpsolvers
+        self.eps = eps
+        self._osqp = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_osqp"] = None  # the OSQP workspace is not picklable; rebuilt lazily
+        return state
+
+    def solve(
+        self,
+        P_vals: np.ndarray,
+        q: np.ndarray,
+        A_vals: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        x0: np.ndarray | None = None,
+        y0: np.ndarray | None = None,
+    ) -> QPResult:
+        """Solve with the given values (in slot order) and an optional warm start."""
+        self.P.data[self.P_perm] = P_vals
+        self.A.data[self.A_perm] = A_vals
+        if self.direct:
+            return self._solve_osqp(q, l, u, x0, y0)
+        return self._solve_qpsolvers(q, l, u, x0)
+
+    def _solve_osqp(self, q, l, u, x0, y0) -> QPResult:
+        import osqp
+
+        if self._osqp is None:
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(
+                self.P, q, self.A, l, u,
+                verbose=False, eps_abs=self.eps, eps_rel=self.eps, polishing=True,
+                max_iter=10000, warm_starting=True,
+                adaptive_rho_interval=25,  # fixed: the default (0) adapts by wall time
+            )  # fmt: skip
+        else:
+            self._osqp.update(q=q, l=l, u=u, Px=self.P.data, Ax=self.A.data)
+        if x0 is not None:
+            self._osqp.warm_start(x=x0, y=y0)
+        res = self._osqp.solve()
+        status = res.info.status_val
+        S = osqp.SolverStatus
+        if status in (S.OSQP_SOLVED, S.OSQP_SOLVED_INACCURATE):
+            name = "solved"
+        elif status in (S.OSQP_PRIMAL_INFEASIBLE, S.OSQP_PRIMAL_INFEASIBLE_INACCURATE):
+            name = "infeasible"
+        else:
+            name = "failed"
+        x = None if name != "solved" else np.array(res.x)
+        y = None if name != "solved" else np.array(res.y)
+        return QPResult(name, x, y, int(res.info.iter))
+
+    def _solve_qpsolvers(self, q, l, u, x0) -> QPResult:
+        import qpsolvers
+
+        A = self.A.tocsr()
+        eq = np.isfinite(l) & np.isfinite(u) & (u - l <= 1e-12)
+        up = np.isfinite(u) & ~eq
+        lo = np.isfinite(l) & ~eq
+        G = sp.vstack([A[up], -A[lo]]).tocsc()
+        h = np.concatenate([u[up], -l[lo]])
+        P = self.P + sp.triu(self.P, 1).T  # qpsolvers wants the full symmetric matrix
+        kwargs = {}
+        if self.solver == "osqp":
+            kwargs = {"eps_abs": self.eps, "eps_rel": self.eps, "polishing": True}
+        try:
+            x = qpsolvers.solve_qp(
+                P.tocsc(), q, G, h, A[eq].tocsc(), l[eq],
+                solver=self.solver, initvals=x0, **kwargs,
+            )  # fmt: skip
+        except Exception as exc:  # solver-specific errors: report as a failed solve
+            return QPResult("failed", None, info={"error": repr(exc)})
+        if x is None:
+            return QPResult("infeasible", None)
+        return QPResult("solved", np.asarray(x, float))

@@ -1,0 +1,121 @@
+"""The episode loop: rates, dropout, latency, idle action, learning planners."""
+
+import numpy as np
+import pytest
+from hristudy_toy.plugin import Follow, LearningFollow, ToyExtrapolate, ToyKalman, Walker
+
+from hristudy.core.scheduler import EpisodeStreams, Schedule, run_episode
+from hristudy.core.types import Participant
+
+
+def _streams(seed=0):
+    return EpisodeStreams(*(np.random.default_rng([seed, i]) for i in range(6)))
+
+
+def _episode(schedule, planner=None, seed=0, with_predictor=True):
+    sim = Walker(length=100.0)
+    return run_episode(
+        sim,
+        ToyKalman(),
+        ToyExtrapolate() if with_predictor else None,
+        planner or Follow(),
+        schedule,
+        Participant(0, {"speed": 1.0, "noise": 0.1}),
+        _streams(seed),
+    )
+
+
+def test_rates_are_honoured():
+    rec = _episode(Schedule(sensor_rate=10, control_rate=2, max_time=5.0))
+    assert len(rec.t) == 101  # 0 .. 5 s at 0.05 s
+    np.testing.assert_allclose(rec.t, np.arange(101) * 0.05)
+    np.testing.assert_allclose(rec.reading_t, np.arange(50) * 0.1, atol=1e-12)
+    np.testing.assert_allclose(rec.ctrl_t, np.arange(10) * 0.5, atol=1e-12)
+    assert len(rec.est_t) == 50 and len(rec.pred_t) == 10
+
+
+def test_dropout_delivers_missing_readings():
+    rec = _episode(Schedule(sensor_rate=20, dropout=0.3, max_time=50.0))
+    dropped = np.isnan(rec.reading_z[:, 0])
+    assert 0.25 < dropped.mean() < 0.35
+    assert len(rec.est_t) == len(rec.reading_t)  # the estimator saw every reading
+
+
+def test_latency_delays_delivery():
+    rec = _episode(Schedule(sensor_rate=10, latency=0.2, max_time=3.0))
+    np.testing.assert_allclose(rec.reading_arrival - rec.reading_t, 0.2, atol=1e-9)
+    assert rec.est_t[0] == 0.0  # estimates carry the reading's stamp
+    # nothing to act on before the first delivered reading: idle action
+    assert rec.ctrl_t[0] == 0.0 and np.all(rec.action[0] == 0)
+
+
+def test_planner_without_predictor_gets_none():
+    class Blind(Follow):
+        requires = frozenset({"robot:point2d"})
+
+        def plan(self, t, robot, prediction, estimate):
+            assert prediction is None
+            return super().plan(t, robot, type("P", (), {"mean": np.zeros((1, 2))})(), estimate)
+
+    rec = _episode(Schedule(max_time=2.0), planner=Blind(), with_predictor=False)
+    assert len(rec.ctrl_t) == 4
+
+
+def test_episode_ends_when_done():
+    sim = Walker(length=2.0)
+    rec = run_episode(
+        sim,
+        ToyKalman(),
+        ToyExtrapolate(),
+        Follow(),
+        Schedule(max_time=60),
+        Participant(0, {"speed": 1.0}),
+        _streams(),
+    )
+    assert rec.done and rec.duration == pytest.approx(2.0, abs=0.051)
+
+
+def test_same_streams_same_episode():
+    a = _episode(Schedule(dropout=0.2, max_time=3.0), seed=4)
+    b = _episode(Schedule(dropout=0.2, max_time=3.0), seed=4)
+    for key, value in a.arrays().items():
+        np.testing.assert_array_equal(value, b.arrays()[key], err_msg=key)
+
+
+def test_learning_planner_keeps_state_across_trials(plugins):
+    from hristudy.core.session import run_session
+    from hristudy.core.study.resolve import resolve_study
+
+    text = """
+metrics = ["toy_gap"]
+[study]
+name = "learn"
+seed = 1
+trials = 3
+[world]
+name = "toy-walker"
+length = 3.0
+[conditions.learn]
+estimator = "toy-kf"
+predictor = "toy-cv"
+planner = "toy-learning-follow"
+[participants]
+count = 1
+"""
+    plan = resolve_study(text, plugins=plugins)
+    seen = []
+    original = LearningFollow.learn
+
+    def spy(self, outcome):
+        seen.append((outcome.trial, self.learned_gain, outcome.metrics["toy_gap"]))
+        original(self, outcome)
+
+    LearningFollow.learn = spy
+    try:
+        result = run_session(plan.sessions[0], plugins)
+    finally:
+        LearningFollow.learn = original
+    assert result.error is None and len(result.rows) == 3
+    assert [s[0] for s in seen] == [0, 1, 2]
+    assert seen[1][1] == pytest.approx(seen[0][1] * 1.2)  # state survived the reset
+    assert [s[2] for s in seen] == [r["toy_gap"] for r in result.rows]

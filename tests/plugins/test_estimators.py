@@ -1,0 +1,285 @@
+"""Tests of the shipped estimators (kf-cv, imm) against filterpy and the paper's claims."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+from filterpy.kalman import IMMEstimator as FilterpyIMM
+from filterpy.kalman import KalmanFilter
+
+from hristudy.core.params import ParameterError
+from hristudy.core.registry import Registry
+from hristudy.core.types import Observation, Participant, World
+from hristudy.plugins import estimators
+from hristudy.plugins.estimators import (
+    IMMEstimator,
+    KalmanCV,
+    cv_matrix,
+    process_noise,
+    transition_power,
+    turn_matrix,
+)
+
+T = 0.05
+TOL = 1e-9
+WORLD = World(robot_type="unicycle", dt=T, bounds=np.array([[0.0, 100.0], [0.0, 50.0]]))
+
+
+def _reset(est):
+    est.reset(rng=np.random.default_rng(0), participant=Participant(id=0), world=WORLD)
+    return est
+
+
+def _noisy_track(n: int = 300, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps k*T and noisy fixes of a walk that curves (speed 1.5 m/s, sd 0.5 m)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * T
+    heading = 0.3 * np.sin(0.2 * t)
+    vel = 1.5 * np.column_stack([np.cos(heading), np.sin(heading)])
+    pos = np.array([10.0, 3.3]) + np.cumsum(vel * T, axis=0)
+    return t, pos + rng.normal(0.0, 0.5, pos.shape)
+
+
+def _filterpy_kf(F, Q, z0, p0=5.0, r=0.25):
+    kf = KalmanFilter(dim_x=4, dim_z=2)
+    kf.F, kf.Q = F, Q
+    kf.H = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    kf.R = r * np.eye(2)
+    kf.x = np.array([[z0[0]], [0.0], [z0[1]], [0.0]])
+    kf.P = p0 * np.eye(4)
+    return kf
+
+
+def _filterpy_imm(z0):
+    cv = _filterpy_kf(cv_matrix(T), process_noise(T, 2.5e-5, T), z0)
+    turn = _filterpy_kf(turn_matrix(0.1, T), process_noise(T, 5e-5, T), z0)
+    return FilterpyIMM([cv, turn], [0.5, 0.5], np.array([[0.99, 0.01], [0.01, 0.99]]))
+
+
+def _close(a, b):
+    np.testing.assert_allclose(a, b, rtol=0, atol=TOL)
+
+
+def test_reference_process_noise():
+    # REFERENCE A: Bw = [[T,0],[1,0],[0,T],[0,1]], Qw = 2.5e-5 I (cv) and 5e-5 I (turn)
+    bw = np.array([[T, 0], [1, 0], [0, T], [0, 1]])
+    _close(process_noise(T, 2.5e-5, T), bw @ (2.5e-5 * np.eye(2)) @ bw.T)
+    imm = IMMEstimator()
+    _, _, Q, M = imm._nominal
+    _close(Q[0], bw @ (2.5e-5 * np.eye(2)) @ bw.T)
+    _close(Q[1], bw @ (5e-5 * np.eye(2)) @ bw.T)
+    _close(M, [[0.99, 0.01], [0.01, 0.99]])
+
+
+def test_kf_matches_filterpy():
+    t, z = _noisy_track()
+    ours = _reset(KalmanCV())
+    ref = _filterpy_kf(cv_matrix(T), process_noise(T, 2.5e-5, T), z[0])
+    first = ours.update(Observation(t[0], z[0]))
+    _close(first.mean, ref.x[:, 0])
+    for k in range(1, len(t)):
+        est = ours.update(Observation(t[k], z[k]))
+        ref.predict()
+        ref.update(z[k])
+        _close(est.mean, ref.x[:, 0])
+        _close(est.cov, ref.P)
+    assert est.labels == ("x", "vx", "y", "vy")
+    assert est.t == t[-1]
+
+
+def test_imm_matches_filterpy():
+    t, z = _noisy_track()
+    ours = _reset(IMMEstimator())
+    ref = _filterpy_imm(z[0])
+    ours.update(Observation(t[0], z[0]))
+    for k in range(1, len(t)):
+        est = ours.update(Observation(t[k], z[k]))
+        ref.predict()
+        ref.update(z[k])
+        _close(est.mean, ref.x[:, 0])
+        _close(est.cov, ref.P)
+        _close(est.mode_probs, ref.mu)
+        for j, f in enumerate(ref.filters):
+            _close(est.mode_means[j], f.x[:, 0])
+            _close(est.mode_covs[j], f.P)
+    assert est.mode_names == ("cv", "turn")
+    assert abs(est.mode_probs.sum() - 1.0) < 1e-12
+
+
+def test_dropout_is_predict_only():
+    t, z = _noisy_track(200)
+    dropped = set(range(20, 60, 3)) | set(range(100, 110))
+    kf, imm = _reset(KalmanCV()), _reset(IMMEstimator())
+    ref_kf = _filterpy_kf(cv_matrix(T), process_noise(T, 2.5e-5, T), z[0])
+    ref_imm = _filterpy_imm(z[0])
+    kf.update(Observation(t[0], z[0]))
+    imm.update(Observation(t[0], z[0]))
+    for k in range(1, len(t)):
+        obs = Observation(t[k], None if k in dropped else z[k])
+        e_kf, e_imm = kf.update(obs), imm.update(obs)
+        ref_kf.predict()
+        ref_imm.predict()
+        if obs.z is None:
+            # predict only: the mode probabilities become the predicted ones, mu @ Pi
+            ref_imm.mu = ref_imm.cbar.copy()
+            ref_imm._compute_mixing_probabilities()
+            ref_imm._compute_state_estimate()
+        else:
+            ref_kf.update(obs.z)
+            ref_imm.update(obs.z)
+        _close(e_kf.mean, ref_kf.x[:, 0])
+        _close(e_kf.cov, ref_kf.P)
+        _close(e_imm.mean, ref_imm.x[:, 0])
+        _close(e_imm.cov, ref_imm.P)
+        _close(e_imm.mode_probs, ref_imm.mu)
+        assert e_imm.t == t[k]
+
+
+def test_dropout_grows_uncertainty():
+    kf = _reset(KalmanCV())
+    kf.update(Observation(0.0, np.array([1.0, 2.0])))
+    before = kf.update(Observation(T, np.array([1.1, 2.0])))
+    after = kf.update(Observation(2 * T, None))
+    assert np.all(np.diag(after.cov) >= np.diag(before.cov))
+    _close(after.mean, cv_matrix(T) @ before.mean)
+
+
+@pytest.mark.parametrize("cls", [KalmanCV, IMMEstimator])
+def test_before_first_measurement_and_initialisation(cls):
+    est = _reset(cls())
+    prior = est.update(Observation(0.0, None))
+    _close(prior.mean, [50.0, 0.0, 25.0, 0.0])
+    assert prior.cov[0, 0] > 100.0 and prior.cov[1, 1] == 5.0
+    first = est.update(Observation(0.05, np.array([3.0, 4.0])))
+    _close(first.mean, [3.0, 0.0, 4.0, 0.0])
+    _close(first.cov, 5.0 * np.eye(4))
+    assert first.t == 0.05
+
+
+def test_irregular_stamps_use_elapsed_time():
+    kf = _reset(KalmanCV())
+    kf.update(Observation(0.0, np.array([0.0, 0.0])))
+    e = kf.update(Observation(0.13, None))
+    F, Q = cv_matrix(0.13), process_noise(0.13, 2.5e-5, T)
+    _close(e.cov, F @ (5.0 * np.eye(4)) @ F.T + Q)
+    imm = _reset(IMMEstimator())
+    imm.update(Observation(0.0, np.array([0.0, 0.0])))
+    e = imm.update(Observation(2 * T, None))  # two periods: Pi @ Pi
+    pi = transition_power(0.01, 0.01, 1.0)
+    _close(e.mode_probs, np.array([0.5, 0.5]) @ pi @ pi)
+    # a stamp equal to the previous one updates without predicting
+    e2 = imm.update(Observation(2 * T, np.array([0.1, 0.0])))
+    assert e2.t == 2 * T
+    assert e2.cov[0, 0] < e.cov[0, 0]
+
+
+def test_transition_power_and_turn_limit():
+    pi = np.array([[0.9, 0.1], [0.3, 0.7]])
+    _close(transition_power(0.1, 0.3, 3.0), pi @ pi @ pi)
+    half = transition_power(0.1, 0.3, 0.5)
+    _close(half @ half, pi)
+    _close(turn_matrix(0.0, 0.5), cv_matrix(0.5))
+    _close(turn_matrix(1e-12, 0.5), cv_matrix(0.5))
+    # a quarter turn rotates the velocity counter-clockwise
+    _close(turn_matrix(np.pi / 2, 1.0) @ [0, 1, 0, 0], [2 / np.pi, 0, 2 / np.pi, 1])
+
+
+def test_out_of_order_observation_raises():
+    kf = _reset(KalmanCV())
+    kf.update(Observation(1.0, np.array([0.0, 0.0])))
+    with pytest.raises(ValueError, match="earlier"):
+        kf.update(Observation(0.5, np.array([0.0, 0.0])))
+
+
+def _turning_track(v=1.5, w=0.1, straight=20.0):
+    """Straight, a counter-clockwise half circle at turn rate w, straight; 20 Hz stamps."""
+    n1, n2 = int(straight / T), int(np.pi / w / T)
+    p, th, out = np.zeros(2), 0.0, []
+    for k in range(2 * n1 + n2):
+        turning = n1 <= k < n1 + n2
+        out.append((k * T, p.copy(), turning))
+        if turning:
+            th2 = th + w * T
+            p = p + v / w * np.array([np.sin(th2) - np.sin(th), np.cos(th) - np.cos(th2)])
+            th = th2
+        else:
+            p = p + v * T * np.array([np.cos(th), np.sin(th)])
+    return out
+
+
+def test_imm_beats_kf_in_turn():
+    track = _turning_track()
+    noise = np.random.default_rng(3).normal(0.0, 0.5, (len(track), 2))
+    rmse, turn_prob = {}, {}
+    for cls in (KalmanCV, IMMEstimator):
+        est = _reset(cls())
+        errs, probs = {True: [], False: []}, {True: [], False: []}
+        for (t, p, turning), n in zip(track, noise, strict=True):
+            e = est.update(Observation(t, p + n))
+            errs[turning].append(np.hypot(e.mean[0] - p[0], e.mean[2] - p[1]))
+            if e.mode_probs is not None:
+                probs[turning].append(e.mode_probs[1])
+        rmse[cls.name] = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errs.items()}
+        turn_prob[cls.name] = probs
+    assert rmse["imm"][True] < 0.5 * rmse["kf-cv"][True]
+    probs = turn_prob["imm"]
+    assert np.mean(probs[True][100:]) > np.mean(probs[False][400:])
+
+
+@pytest.mark.parametrize(
+    ("cls", "bad", "key"),
+    [
+        (KalmanCV, {"q_sigma": -1.0}, "q_sigma"),
+        (KalmanCV, {"meas_var": 0.0}, "meas_var"),
+        (KalmanCV, {"period": 0}, "period"),
+        (KalmanCV, {"turn_rate": 0.1}, "turn_rate"),  # unknown key for the KF
+        (IMMEstimator, {"p_cv_to_turn": 0.7}, "p_cv_to_turn"),
+        (IMMEstimator, {"mu0_turn": 1.5}, "mu0_turn"),
+        (IMMEstimator, {"turn_rate": 10.0}, "turn_rate"),
+        (IMMEstimator, {"p0": -5}, "p0"),
+    ],
+)
+def test_invalid_parameters(cls, bad, key):
+    with pytest.raises(ParameterError, match=key):
+        cls.validate_params(bad)
+
+
+@pytest.mark.parametrize("cls", [KalmanCV, IMMEstimator])
+def test_contract_fresh_outputs_no_mutation_pickle(cls):
+    t, z = _noisy_track(40)
+    est = _reset(cls(q_sigma=0.01))
+    z_copy = z.copy()
+    outs = [est.update(Observation(tk, zk)) for tk, zk in zip(t[:20], z[:20], strict=True)]
+    _close(z, z_copy)
+    clone = pickle.loads(pickle.dumps(est))
+    a = [est.update(Observation(tk, zk)) for tk, zk in zip(t[20:], z[20:], strict=True)]
+    b = [clone.update(Observation(tk, zk)) for tk, zk in zip(t[20:], z[20:], strict=True)]
+    for ea, eb in zip(a, b, strict=True):
+        _close(ea.mean, eb.mean)
+        _close(ea.cov, eb.cov)
+    assert not np.shares_memory(a[-1].mean, a[-2].mean)
+    assert not np.shares_memory(a[-1].cov, a[-2].cov)
+    if cls is IMMEstimator:
+        assert not np.shares_memory(a[-1].mode_covs, a[-2].mode_covs)
+        assert not np.shares_memory(a[-1].mode_means, a[-2].mode_means)
+    saved = outs[-1].mean.copy()
+    outs[-1].cov[:] = np.nan  # the receiver owns returned arrays
+    _close(outs[-1].mean, saved)
+    # reset forgets the episode: same inputs give the same outputs
+    _reset(est)
+    again = [est.update(Observation(tk, zk)) for tk, zk in zip(t[:20], z[:20], strict=True)]
+    _close(again[-1].mean, saved)
+
+
+def test_registration_and_capabilities():
+    registry = Registry()
+    estimators.hristudy_register_components(registry=registry)
+    assert registry.get("estimator", "kf-cv") is KalmanCV
+    assert registry.get("estimator", "imm") is IMMEstimator
+    assert "estimate:modes" in IMMEstimator.provides
+    assert "estimate:modes" not in KalmanCV.provides
+    for cls in (KalmanCV, IMMEstimator):
+        assert "measurement:position2d" in cls.requires
+        assert "estimate:position-velocity2d" in cls.provides
