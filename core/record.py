@@ -149,7 +149,7 @@ class Recorder:
             est_t=np.array([e.t for e in est]),
             est_mean=_stack([e.mean for e in est], (0, n)),
             est_cov=_stack([e.cov for e in est], (0, n, n)),
-            est_mode_probs=np.stack([e.mode_probs for e in est]) if has_modes else None,
+            est_mode_probs=np.array([e.mode_probs for e in est]) if has_modes else None,
             est_labels=est[0].labels if est else (),
             mode_names=est[0].mode_names if est else (),
             ctrl_t=np.array([t for t, _ in self.actions]),
@@ -169,10 +169,11 @@ class Recorder:
 
 
 def _stack(items: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:
-    return np.stack(items) if items else np.zeros(empty_shape)
+    # np.array on a list of equal-shape arrays is several times faster than np.stack
+    return np.array(items) if items else np.zeros(empty_shape)
 
 
 def _stack_optional(items: list[Any]) -> np.ndarray | None:
     if not items or any(i is None for i in items):
         return None
-    return np.stack(items)
+    return np.array(items)

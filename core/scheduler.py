@@ -110,34 +110,47 @@ def run_episode(
     prediction: Prediction | None = None
     n_readings = n_controls = 0
 
-    truth = simulator.truth()
+    # Bound methods and lists in locals: this loop is the framework's hot path.
+    measure, step, get_truth = simulator.measure, simulator.step, simulator.truth
+    update = estimator.update if estimator is not None else None
+    observe = predictor.observe if predictor is not None else None
+    predict = predictor.predict if predictor is not None else None
+    plan = planner.plan
+    truths, readings, estimates = rec.truths, rec.readings, rec.estimates
+    actions, predictions = rec.actions, rec.predictions
+    dropout_rng = streams.dropout
+    next_reading = next_control = 0.0
+
+    truth = get_truth()
     for i in range(n_steps + 1):
         t = i * dt
-        rec.truths.append(truth)
+        truths.append(truth)
         if truth.done or i == n_steps:
             break
-        if t + _EPS >= n_readings * sensor_period:
+        if t + _EPS >= next_reading:
             n_readings += 1
-            z: np.ndarray | None = simulator.measure()
-            if dropout and streams.dropout.random() < dropout:
+            next_reading = n_readings * sensor_period
+            z: np.ndarray | None = measure()
+            if dropout and dropout_rng.random() < dropout:
                 z = None
             pending.append((t + latency, Observation(t, z)))
         while pending and pending[0][0] <= t + _EPS:
-            _, obs = pending.popleft()
-            rec.readings.append((obs.t, obs.z, t))
-            if estimator is not None:
-                estimate = estimator.update(obs)
-                rec.estimates.append(estimate)
-                if predictor is not None:
-                    predictor.observe(estimate)
-        if t + _EPS >= n_controls * control_period:
+            obs = pending.popleft()[1]
+            readings.append((obs.t, obs.z, t))
+            if update is not None:
+                estimate = update(obs)
+                estimates.append(estimate)
+                if observe is not None:
+                    observe(estimate)
+        if t + _EPS >= next_control:
             n_controls += 1
-            if predictor is not None and estimate is not None:
-                prediction = predictor.predict(estimate, t)
-                rec.predictions.append(prediction)
-            if predictor is None or prediction is not None:
-                action = planner.plan(t, truth.robot, prediction, estimate)
-            rec.actions.append((t, action))
-        simulator.step(action)
-        truth = simulator.truth()
+            next_control = n_controls * control_period
+            if predict is not None and estimate is not None:
+                prediction = predict(estimate, t)
+                predictions.append(prediction)
+            if predict is None or prediction is not None:
+                action = plan(t, truth.robot, prediction, estimate)
+            actions.append((t, action))
+        step(action)
+        truth = get_truth()
     return rec.finish(world, participant)

@@ -35,11 +35,11 @@ import bisect
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import pymunk
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from hristudy.core.components import Simulator, Trait
 from hristudy.core.hookspecs import hookimpl
@@ -80,21 +80,23 @@ def _check_len(value: list[float], n: int, what: str) -> list[float]:
     return value
 
 
+def _point2(v: list[float]) -> list[float]:
+    return _check_len(v, 2, "[x, y]")
+
+
+Point2 = Annotated[list[float], AfterValidator(_point2)]
+
+
 class ObstacleSpec(BaseModel):
     """One obstacle of the study file: ``{kind="sector"|"circle", center, radius, start, end}``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     kind: Literal["sector", "circle"] = Field(description="Obstacle shape.")
-    center: list[float] = Field(description="Centre [x, y] (m).")
+    center: Point2 = Field(description="Centre [x, y] (m).")
     radius: float = Field(gt=0, le=1e4, description="Radius (m).")
     start: float = Field(0.0, ge=-4 * math.pi, le=4 * math.pi, description="Sector start (rad).")
     end: float = Field(_TWO_PI, ge=-4 * math.pi, le=4 * math.pi, description="Sector end (rad).")
-
-    @field_validator("center")
-    @classmethod
-    def _center(cls, v: list[float]) -> list[float]:
-        return _check_len(v, 2, "[x, y]")
 
     @model_validator(mode="after")
     def _angles(self) -> ObstacleSpec:
@@ -448,13 +450,13 @@ class FieldParams(ParamSchema):
     dt: float = param(0.05, gt=0, le=1.0, doc="Simulator time step (s).")
     width: float = param(100.0, gt=0, le=1e4, doc="Field extent along x (m).")
     height: float = param(100.0, gt=0, le=1e4, doc="Field extent along y (m).")
-    destinations: list[list[float]] = param(
+    destinations: list[Point2] = param(
         _DESTINATIONS, doc="Destinations [[x, y], ...] the human visits in order (m)."
     )
     obstacles: list[ObstacleSpec] = param(
         _OBSTACLES, doc="Static obstacles: {kind='sector'|'circle', center, radius, start, end}."
     )
-    human_start: list[float] = param([10.0, 3.33], doc="Human start [x, y] (m).")
+    human_start: Point2 = param([10.0, 3.33], doc="Human start [x, y] (m).")
     robot_start: list[float] = param(
         [6.67, 3.33, 0.0, 1.0], doc="Robot start [x, y, theta (rad), v (m/s)]."
     )
@@ -490,17 +492,7 @@ class FieldParams(ParamSchema):
     def _dests(cls, v: list[list[float]]) -> list[list[float]]:
         if not v:
             raise ValueError("needs at least one destination")
-        for i, d in enumerate(v):
-            try:
-                _check_len(d, 2, "[x, y]")
-            except ValueError as exc:
-                raise ValueError(f"destination {i}: {exc}") from None
         return v
-
-    @field_validator("human_start")
-    @classmethod
-    def _hstart(cls, v: list[float]) -> list[float]:
-        return _check_len(v, 2, "[x, y]")
 
     @field_validator("robot_start")
     @classmethod

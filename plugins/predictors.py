@@ -248,7 +248,7 @@ class ARMAPredictor(Predictor):
 
     Parameters are refitted (maximum likelihood, statsmodels) every ``refit_every`` calls of
     :meth:`predict`; in between the last parameters are applied to the current window.
-    Until ``min_history`` resampled points exist, or when a fit fails or forecasts a
+    Until ``min(min_history, window)`` resampled points exist, or when a fit fails or forecasts a
     non-finite value, the prediction is the ``cv`` predictor's with the same step, horizon
     and noise; ``last_method`` says which was used and ``n_fallbacks`` counts the fallbacks.
     """
@@ -264,7 +264,7 @@ class ARMAPredictor(Predictor):
             20, ge=5, le=1000, doc="Resampled history used for fitting (points at 'step')."
         )
         min_history: int = param(
-            10, ge=3, le=1000, doc="Resampled points needed before ARMA replaces CV fallback."
+            10, ge=3, le=1000, doc="Resampled points before ARMA replaces CV (capped at window)."
         )
         refit_every: int = param(5, ge=1, doc="Refit the parameters every this many predictions.")
 
@@ -274,7 +274,8 @@ class ARMAPredictor(Predictor):
         self._fallback = CVPredictor(
             step=p.step, horizon=p.horizon, period=p.period, q_sigma=p.q_sigma
         )
-        self._span = (max(p.window, p.min_history) + 1) * p.step
+        self._span = (p.window + 1) * p.step
+        self._min_points = min(p.min_history, p.window)
         self._clear()
 
     def _clear(self) -> None:
@@ -322,7 +323,7 @@ class ARMAPredictor(Predictor):
             self.observe(estimate)
         grid = self._resampled(float(estimate.t))
         forecast = None
-        if grid is not None and len(grid) >= p.min_history:
+        if grid is not None and len(grid) >= self._min_points:
             forecast = self._forecast(grid, lead)
         if forecast is None:
             self.last_method = "cv"

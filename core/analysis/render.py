@@ -21,6 +21,8 @@ _DF = {"df", "df1", "df2", "df1_GG", "df2_GG"}
 _INT = {"n", "n_nonzero"}
 _PCT = {"pct_change", "M_pct", "SD_pct"}
 _FRACTION = {"M_in", "SD_in", "M_above", "M_below"}
+# Shown in records, left out on screen where the row label already says it.
+_HIDDEN = {"posthoc": ("A", "B", "SD_diff"), "paired_t": ("SD_diff",)}
 _TEXT_COLUMNS = {"A", "B", "first", "second", "component", "term", "quantity"}
 _HEADERS = {
     "eta_p2": "eta_p^2",
@@ -29,6 +31,7 @@ _HEADERS = {
     "df2_GG": "df2 (GG)",
     "p_GG": "p (GG)",
     "p_unc": "p (unc.)",
+    "p_corr": "p (corr.)",
     "corrected": "GG",
     "significant": "",
     "pct_change": "change",
@@ -104,7 +107,7 @@ def format_table(table: pd.DataFrame, ci: float = 0.95, kind: str = "") -> pd.Da
     """
     out: dict[str, list[str]] = {}
     ci_name = f"{ci * 100:g}% CI"
-    cols = list(table.columns)
+    cols = [c for c in table.columns if c not in _HIDDEN.get(kind, ())]
     est = [
         c
         for c in cols

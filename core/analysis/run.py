@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
@@ -240,6 +241,8 @@ def run_analyses(
         try:
             results.append(run_analysis(spec, table, load_series, index=i))
         except AnalysisError as exc:
+            with contextlib.suppress(ValidationError):
+                spec = _coerce(spec)
             if isinstance(spec, Mapping):
                 title, kind = _where(spec, None).removeprefix("analysis "), str(spec.get("type"))
                 title = title.strip("'")

@@ -48,7 +48,10 @@ def synth_table(
                 for f, mapping in (factors or {}).items():
                     row[f] = mapping[c]
                 row["score"] = (
-                    10 + base + effects.get(c, 0.0) + trial_slope.get(c, 0.0) * t
+                    10
+                    + base
+                    + effects.get(c, 0.0)
+                    + trial_slope.get(c, 0.0) * t
                     + rng.normal(0, noise_sd)
                 )
                 rows.append(row)

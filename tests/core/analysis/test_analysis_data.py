@@ -41,21 +41,23 @@ def test_excluded_rows_dropped_and_counted(unbalanced):
 
 def test_rm_anova_complete_cases_like_pingouin(unbalanced):
     r = run_analysis({"type": "rm_anova", "metric": "score"}, unbalanced)
-    assert any("3 participant(s) dropped: incomplete cells (rm-ANOVA needs complete cases)" in n
-               for n in r.notes)
+    assert any(
+        "3 participant(s) dropped: incomplete cells (rm-ANOVA needs complete cases)" in n
+        for n in r.notes
+    )
     assert "n = 8 participants with complete cells." in r.notes
     included = unbalanced[unbalanced.excluded == ""].dropna(subset=["score"])
     cells = included.groupby(["participant", "condition"], as_index=False).score.mean()
-    ref = pg.rm_anova(cells, dv="score", within="condition", subject="participant",
-                      effsize="np2")
+    ref = pg.rm_anova(cells, dv="score", within="condition", subject="participant", effsize="np2")
     o = r.tables["anova"].iloc[0]
-    assert o.F == pytest.approx(ref.F[0], abs=1e-6) and o.df2 == ref.ddof2[0] == 14
+    assert pytest.approx(ref.F[0], abs=1e-6) == o.F and o.df2 == ref.ddof2[0] == 14
 
 
 def test_posthoc_pairwise_deletion_uses_more_participants(unbalanced):
     listwise = run_analysis({"type": "posthoc", "metric": "score"}, unbalanced)
-    pairwise = run_analysis({"type": "posthoc", "metric": "score", "missing": "pairwise"},
-                            unbalanced)
+    pairwise = run_analysis(
+        {"type": "posthoc", "metric": "score", "missing": "pairwise"}, unbalanced
+    )
     assert set(listwise.tables["posthoc"]["n"]) == {8}
     assert set(pairwise.tables["posthoc"]["n"]) == {9}
     assert any("Pairwise deletion" in n for n in pairwise.notes) is False  # all pairs n = 9
@@ -73,11 +75,21 @@ def test_paired_and_mixed_use_available_data(unbalanced):
 
 def test_where_and_trials_filters(make_table):
     conds = ["kf_greedy", "kf_mpc", "imm_greedy", "imm_mpc"]
-    factors = {"estimator": {c: c.split("_")[0] for c in conds},
-               "planner": {c: c.split("_")[1] for c in conds}}
+    factors = {
+        "estimator": {c: c.split("_")[0] for c in conds},
+        "planner": {c: c.split("_")[1] for c in conds},
+    }
     t = make_table(n=6, conditions=conds, trials=4, factors=factors, seed=0)
-    r = run_analysis({"type": "descriptives", "metric": "score", "within": "planner",
-                      "where": {"estimator": "imm"}, "trials": [-1]}, t)
+    r = run_analysis(
+        {
+            "type": "descriptives",
+            "metric": "score",
+            "within": "planner",
+            "where": {"estimator": "imm"},
+            "trials": [-1],
+        },
+        t,
+    )
     expected = t[(t.estimator == "imm") & (t.trial == 3)].groupby("planner").score.mean()
     got = r.tables["descriptives"].set_index("cell")["M"]
     assert got.to_dict() == pytest.approx(expected.to_dict())
@@ -126,8 +138,13 @@ def test_default_descriptives(make_table):
 def test_table_not_modified(make_table):
     t = make_table(n=5, conditions=("a", "b", "c"))
     before = t.copy()
-    run_analyses([{"type": "rm_anova", "metric": "score"},
-                  {"type": "mixed_model", "formula": "score ~ condition"}], t)
+    run_analyses(
+        [
+            {"type": "rm_anova", "metric": "score"},
+            {"type": "mixed_model", "formula": "score ~ condition"},
+        ],
+        t,
+    )
     pd.testing.assert_frame_equal(t, before)
 
 

@@ -47,8 +47,10 @@ def test_plots_from_specs_skip_what_cannot_be_drawn(make_table, tmp_path):
     t = make_table(n=4, conditions=("a", "b"), trials=1)
     with pytest.warns(UserWarning, match="skipped"):
         paths = plots(
-            [{"type": "descriptives", "metric": "score"},
-             {"type": "fraction_in_band", "series": "gap", "band": [0, 1]}],
+            [
+                {"type": "descriptives", "metric": "score"},
+                {"type": "fraction_in_band", "series": "gap", "band": [0, 1]},
+            ],
             t,
             tmp_path,
         )

@@ -24,8 +24,12 @@ def results(make_table):
     t = make_table(n=12, conditions=("a", "b", "c"), effects={"c": 1.5}, seed=2)
     return run_analyses(
         [
-            {"type": "rm_anova", "metric": "score", "title": "Score",
-             "reported": {"F": 3.364, "p": 0.045, "df1": 2, "df2": 40, "eps": "n.r."}},
+            {
+                "type": "rm_anova",
+                "metric": "score",
+                "title": "Score",
+                "reported": {"F": 3.364, "p": 0.045, "df1": 2, "df2": 40, "eps": "n.r."},
+            },
             {"type": "posthoc", "metric": "score"},
             {"type": "descriptives", "metric": "nope"},
         ],
@@ -68,7 +72,11 @@ def test_records_are_flat_and_json_ready(results):
     assert {"analysis", "title", "kind", "table"} <= set(anova[0])
     assert any(r["table"] == "apa" for r in records)
     assert [r["quantity"] for r in records if r["table"] == "reported"] == [
-        "F", "p", "df1", "df2", "eps"
+        "F",
+        "p",
+        "df1",
+        "df2",
+        "eps",
     ]
     assert any(r["table"] == "error" and r["analysis"] == 2 for r in records)
     assert len({r["analysis"] for r in records if r["table"] == "posthoc"}) == 1

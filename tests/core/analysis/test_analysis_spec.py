@@ -83,3 +83,16 @@ def test_parse_analyses_list():
     specs = parse_analyses(EXAMPLES)
     assert [s.type for s in specs] == [e["type"] for e in EXAMPLES]
     assert isinstance(specs[0], spec_module.DescriptivesSpec)
+
+
+def test_doc_examples_are_valid_specs():
+    import re
+    import tomllib
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[3] / "docs" / "analysis.md"
+    blocks = re.findall(r"```toml\n(.*?)```", doc.read_text(), flags=re.S)
+    entries = [e for b in blocks for e in tomllib.loads(b).get("analyses", [])]
+    types = {e["type"] for e in entries}
+    assert types == {e["type"] for e in EXAMPLES}
+    parse_analyses(entries)

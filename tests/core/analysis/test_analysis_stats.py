@@ -26,8 +26,15 @@ FOODS = ["stick_insect", "kangaroo_testicle", "fish_eye", "witchetty_grub"]
 def _wide_table(values: np.ndarray, levels: list[str], metric: str = "score") -> pd.DataFrame:
     return pd.DataFrame(
         [
-            {"participant": i, "condition": levels[j], "order": j, "trial": 0, "excluded": "",
-             "series_file": "", metric: values[i, j]}
+            {
+                "participant": i,
+                "condition": levels[j],
+                "order": j,
+                "trial": 0,
+                "excluded": "",
+                "series_file": "",
+                metric: values[i, j],
+            }
             for i in range(values.shape[0])
             for j in range(values.shape[1])
         ]
@@ -61,7 +68,7 @@ def test_field_textbook_rm_anova():
     assert round(a.df2_GG, 2) == 11.19 and round(a.p_GG, 3) == 0.063
     assert a.corrected and not a.significant
     # exact values from the sums of squares: SS_food = 83.125, SS_error = 153.375
-    assert a.F == pytest.approx((83.125 / 3) / (153.375 / 21), abs=TOL)
+    assert pytest.approx((83.125 / 3) / (153.375 / 21), abs=TOL) == a.F
     assert a.eta_p2 == pytest.approx(83.125 / (83.125 + 153.375), abs=TOL)
     assert "F(1.60, 11.19) = 3.79, p = .063, eta_p^2 = .35" in r.apa[0]
 
@@ -72,10 +79,15 @@ def test_one_way_rm_anova_matches_pingouin(seed):
     r = run_analysis({"type": "rm_anova", "metric": "score", "sphericity": "auto"}, t)
     ours = r.tables["anova"].iloc[0]
     ref = pg.rm_anova(
-        t, dv="score", within="condition", subject="participant", correction=True,
-        detailed=True, effsize="np2",
+        t,
+        dv="score",
+        within="condition",
+        subject="participant",
+        correction=True,
+        detailed=True,
+        effsize="np2",
     )
-    assert ours.F == pytest.approx(ref.F[0], abs=TOL)
+    assert pytest.approx(ref.F[0], abs=TOL) == ours.F
     assert ours.df1 == ref.DF[0] and ours.df2 == ref.DF[1]
     assert ours.p == pytest.approx(ref.p_unc[0], abs=TOL)
     assert ours.eta_p2 == pytest.approx(ref.np2[0], abs=TOL)
@@ -83,7 +95,7 @@ def test_one_way_rm_anova_matches_pingouin(seed):
     assert ours.p_GG == pytest.approx(ref.p_GG_corr[0], abs=TOL)
     sph = pg.sphericity(t, dv="score", within="condition", subject="participant")
     ms = r.tables["sphericity"].iloc[0]
-    assert ms.W == pytest.approx(sph.W, abs=TOL)
+    assert pytest.approx(sph.W, abs=TOL) == ms.W
     assert ms.chi2 == pytest.approx(sph.chi2, abs=TOL)
     assert ms.df == sph.dof
     assert ms.p == pytest.approx(sph.pval, abs=TOL)
@@ -100,20 +112,27 @@ def test_two_way_rm_anova_matches_pingouin(levels_b, seed, make_table):
     effects = {c: 0.4 * (c[0] == "z") + 0.3 * (c == "yq") for c in conds}
     t = make_table(n=10, conditions=conds, trials=2, effects=effects, seed=seed, factors=factors)
     r = run_analysis(
-        {"type": "rm_anova", "metric": "score", "within": ["alg", "load"],
-         "sphericity": "greenhouse-geisser"},
+        {
+            "type": "rm_anova",
+            "metric": "score",
+            "within": ["alg", "load"],
+            "sphericity": "greenhouse-geisser",
+        },
         t,
     )
     ours = r.tables["anova"].set_index("effect")
     ref = pg.rm_anova(
-        _cells(t, ["alg", "load"]), dv="score", within=["alg", "load"], subject="participant",
+        _cells(t, ["alg", "load"]),
+        dv="score",
+        within=["alg", "load"],
+        subject="participant",
         effsize="np2",
     ).set_index("Source")
     ref.index = ["alg", "load", "alg:load"]
     sph = r.tables["sphericity"].set_index("effect")
     for effect in ref.index:
         o, e = ours.loc[effect], ref.loc[effect]
-        assert o.F == pytest.approx(e.F, abs=TOL)
+        assert pytest.approx(e.F, abs=TOL) == o.F
         assert (o.df1, o.df2) == (e.ddof1, e.ddof2)
         assert o.p == pytest.approx(e.p_unc, abs=TOL)
         assert o.eta_p2 == pytest.approx(e.np2, abs=TOL)
@@ -131,7 +150,10 @@ def test_posthoc_matches_pingouin(correction, make_table):
     ours = r.tables["posthoc"].set_index(["A", "B"])
     cells = _cells(t, ["condition"])
     ref = pg.pairwise_tests(
-        cells, dv="score", within="condition", subject="participant",
+        cells,
+        dv="score",
+        within="condition",
+        subject="participant",
         padjust={"holm": "holm", "bonferroni": "bonf"}[correction],
     ).set_index(["A", "B"])
     assert len(ours) == len(ref) == 6
@@ -156,8 +178,7 @@ def test_paired_t_levels_matches_pingouin(make_table):
     t = make_table(n=16, conditions=("base", "new"), effects={"new": 0.6}, seed=5)
     r = run_analysis({"type": "paired_t", "metric": "score", "levels": ["base", "new"]}, t)
     o = r.tables["paired_t"].iloc[0]
-    wide = _cells(t, ["condition"]).pivot(index="participant", columns="condition",
-                                           values="score")
+    wide = _cells(t, ["condition"]).pivot(index="participant", columns="condition", values="score")
     ref = pg.ttest(wide["new"], wide["base"], paired=True)
     assert o.t == pytest.approx(ref["T"].iloc[0], abs=TOL)
     assert o.df == pytest.approx(ref["dof"].iloc[0], abs=TOL)
@@ -173,8 +194,12 @@ def test_paired_t_levels_matches_pingouin(make_table):
 def test_paired_t_blocks_matches_pingouin(alternative, make_table):
     t = make_table(n=12, conditions=("a", "b"), trials=6, trial_slope={"a": -0.3}, seed=8)
     r = run_analysis(
-        {"type": "paired_t", "metric": "score", "blocks": [[0, 1], [-2, -1]],
-         "alternative": alternative},
+        {
+            "type": "paired_t",
+            "metric": "score",
+            "blocks": [[0, 1], [-2, -1]],
+            "alternative": alternative,
+        },
         t,
     )
     table = r.tables["paired_t"].set_index("comparison")
@@ -195,10 +220,9 @@ def test_wilcoxon_matches_pingouin(seed, make_table):
     t = make_table(n=14, conditions=("a", "b"), effects={"b": 0.5}, seed=seed)
     r = run_analysis({"type": "wilcoxon", "metric": "score", "levels": ["a", "b"]}, t)
     o = r.tables["wilcoxon"].iloc[0]
-    wide = _cells(t, ["condition"]).pivot(index="participant", columns="condition",
-                                           values="score")
+    wide = _cells(t, ["condition"]).pivot(index="participant", columns="condition", values="score")
     ref = pg.wilcoxon(wide["b"], wide["a"])
-    assert o.W == pytest.approx(ref["W_val"].iloc[0], abs=TOL)
+    assert pytest.approx(ref["W_val"].iloc[0], abs=TOL) == o.W
     assert o.p == pytest.approx(ref["p_val"].iloc[0], abs=TOL)
     assert o.r_rb == pytest.approx(ref["RBC"].iloc[0], abs=TOL)
     assert o.Mdn_diff == pytest.approx(np.median(wide["b"] - wide["a"]), abs=TOL)
@@ -226,8 +250,8 @@ def test_descriptives_textbook():
     sd = np.sqrt(32 / 7)
     half = 2.364624251592785 * sd / np.sqrt(8)  # t(.975, 7)
     assert (a.n, a.M) == (8, pytest.approx(5.0, abs=TOL))
-    assert a.SD == pytest.approx(sd, abs=TOL)
-    assert a.SE == pytest.approx(sd / np.sqrt(8), abs=TOL)
+    assert pytest.approx(sd, abs=TOL) == a.SD
+    assert pytest.approx(sd / np.sqrt(8), abs=TOL) == a.SE
     assert a.CI_low == pytest.approx(5 - half, abs=TOL)
     assert a.CI_high == pytest.approx(5 + half, abs=TOL)
     assert r.apa[0] == "a: M = 5.00, SD = 2.14, 95% CI [3.21, 6.79], n = 8"
@@ -247,12 +271,12 @@ def test_descriptives_collapse_trials_per_participant(make_table):
 def test_mixed_model_balanced_equals_rm_anova(make_table):
     # Balanced one-way design, random intercept: GLS = OLS, so the fixed effects are the cell
     # mean differences, SE = sqrt(2 MS_error / n), and Wald chi2 / df = the rm-ANOVA F.
-    t = make_table(n=12, conditions=("a", "b", "c"), effects={"b": 0.5, "c": 1.0}, seed=4,
-                   subject_sd=1.5)
+    t = make_table(
+        n=12, conditions=("a", "b", "c"), effects={"b": 0.5, "c": 1.0}, seed=4, subject_sd=1.5
+    )
     r = run_analysis({"type": "mixed_model", "formula": "score ~ condition"}, t)
     cells = _cells(t, ["condition"])
-    aov = pg.rm_anova(cells, dv="score", within="condition", subject="participant",
-                      detailed=True)
+    aov = pg.rm_anova(cells, dv="score", within="condition", subject="participant", detailed=True)
     ms_error = aov.MS[1]
     means = cells.groupby("condition").score.mean()
     coef = r.tables["coefficients"].set_index("term")
@@ -260,7 +284,7 @@ def test_mixed_model_balanced_equals_rm_anova(make_table):
     for c in ("b", "c"):
         row = coef.loc[f"condition[T.{c}]"]
         assert row.b == pytest.approx(means[c] - means["a"], abs=TOL)
-        assert row.SE == pytest.approx(np.sqrt(2 * ms_error / 12), abs=TOL)
+        assert pytest.approx(np.sqrt(2 * ms_error / 12), abs=TOL) == row.SE
         assert row.z == pytest.approx(row.b / row.SE, abs=TOL)
         assert row.p == pytest.approx(2 * stats.norm.sf(abs(row.z)), abs=TOL)
         q = stats.norm.ppf(0.975)
@@ -276,8 +300,15 @@ def test_mixed_model_balanced_equals_rm_anova(make_table):
 def test_mixed_model_trial_level_and_interaction(make_table):
     conds = ["xp", "xq", "yp", "yq"]
     factors = {"alg": {c: c[0] for c in conds}, "col": {c: c[1] for c in conds}}
-    t = make_table(n=10, conditions=conds, trials=3, factors=factors, seed=1,
-                   effects={"yq": 1.0}, trial_slope={c: 0.2 for c in conds})
+    t = make_table(
+        n=10,
+        conditions=conds,
+        trials=3,
+        factors=factors,
+        seed=1,
+        effects={"yq": 1.0},
+        trial_slope={c: 0.2 for c in conds},
+    )
     r = run_analysis(
         {"type": "mixed_model", "formula": "score ~ alg * col + trial", "aggregate": "none"}, t
     )
@@ -295,8 +326,17 @@ def test_percent_change_textbook():
     rows = []
     for p, (first, last) in enumerate([(10.0, 5.0), (20.0, 15.0)]):
         for trial, v in enumerate([first, 99.0, last]):
-            rows.append({"participant": p, "condition": "a", "order": 0, "trial": trial,
-                         "excluded": "", "series_file": "", "cost": v})
+            rows.append(
+                {
+                    "participant": p,
+                    "condition": "a",
+                    "order": 0,
+                    "trial": trial,
+                    "excluded": "",
+                    "series_file": "",
+                    "cost": v,
+                }
+            )
     r = run_analysis(
         {"type": "percent_change", "metric": "cost", "blocks": [[0], [-1]]}, pd.DataFrame(rows)
     )
@@ -315,8 +355,14 @@ def test_fraction_in_band_textbook():
         "p1b": np.array([1.0, 3.0, 0.0, 0.0, 0.0]),
     }
     rows = [
-        {"participant": p, "condition": c, "order": 0, "trial": 0, "excluded": "",
-         "series_file": f"p{p}{c}"}
+        {
+            "participant": p,
+            "condition": c,
+            "order": 0,
+            "trial": 0,
+            "excluded": "",
+            "series_file": f"p{p}{c}",
+        }
         for p in (0, 1)
         for c in ("a", "b")
     ]

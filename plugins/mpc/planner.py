@@ -1,0 +1,343 @@
+"""``mpc``: the human-following model predictive controller of paper eq. (6)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import field_validator, model_validator
+
+from hristudy.core.components import Planner
+from hristudy.core.params import ParamSchema, param
+from hristudy.core.types import Action, Estimate, Participant, Prediction, World
+
+from .geometry import Shapes, separation
+from .scene import Limits, human_reference, limits_from
+from .sqp import Problem, Settings, UnicycleSQP
+
+__all__ = ["PRESETS", "MPCPlanner", "fallback_action"]
+
+# Values per objective (REFERENCE A): "2014" = the 2014 course-project code, "2015" = follow-up.
+PRESETS: dict[str, dict[str, Any]] = {
+    "2014": {
+        "w_position": 1.0,
+        "w_speed": 0.2,
+        "safety_distance": 2.0,
+        "obstacle_margin": 2.0,
+        "turn_rate_max": np.pi / 6,
+        "comfort": "off",
+    },
+    "2015": {
+        "w_position": 1.0,
+        "w_speed": 2.0,
+        "safety_distance": 1.0,
+        "obstacle_margin": 1.0,
+        "turn_rate_max": np.pi / 2,
+        "comfort": "hard",
+    },
+}
+
+
+def _preset(doc: str) -> str:
+    return doc + " None: the objective's preset (see docs)."
+
+
+class MPCParams(ParamSchema):
+    """Parameters of :class:`MPCPlanner`."""
+
+    objective: Literal["2014", "2015"] = param(
+        "2014",
+        doc="Objective (6a): '2014' sum w1||p_r-p_h||^2 + w2(v_r-|v_h|)^2; "
+        "'2015' sum w1| ||p_r-p_h||^2 - d_c^2 | + w2(v_r-v_h)^2.",
+    )
+    horizon: int = param(5, ge=1, le=50, doc="Prediction horizon N (steps).")
+    dt: float = param(0.5, gt=0.0, le=5.0, doc="MPC step T (s); plan at the rate 1/dt.")
+    w_position: float | None = param(
+        None, ge=0.0, doc=_preset("Weight w1 of the distance term (both: 1).")
+    )
+    w_speed: float | None = param(
+        None, ge=0.0, doc=_preset("Weight w2 of the speed term (2014: 0.2, 2015: 2).")
+    )
+    w_input: float = param(
+        1e-3, ge=0.0, doc="Weight of sum a^2 + w^2 (not in the paper; makes the optimum unique)."
+    )
+    safety_distance: float | None = param(
+        None, ge=0.0, doc=_preset("Safety distance d_s to the human, eq. 6h (2014: 2 m, 2015: 1 m).")
+    )
+    obstacle_margin: float | None = param(
+        None, ge=0.0, doc=_preset("Obstacle margin d_obs, eqs. 6i-6j (2014: 2 m, 2015: 1 m).")
+    )
+    comfort_distance: float = param(
+        2.4, gt=0.0, doc="Comfort distance d_c (m) of the 2015 objective."
+    )
+    comfort: Literal["off", "hard", "soft"] | None = param(
+        None,
+        doc=_preset(
+            "Comfort band constraint (6g) comfort_min <= ||p_r-p_h|| <= comfort_max: off, "
+            "hard, or soft with an L1 penalty (2014: off, 2015: hard)."
+        ),
+    )
+    comfort_min: float = param(1.2, ge=0.0, doc="Lower edge of the comfort band (m).")
+    comfort_max: float = param(3.6, gt=0.0, doc="Upper edge of the comfort band (m).")
+    comfort_penalty: float = param(
+        100.0, ge=0.0, doc="Penalty per metre of band violation when comfort = 'soft'."
+    )
+    accel_min: float = param(-3.0, le=0.0, doc="Lowest acceleration a_lb (m/s^2), eq. 6e.")
+    accel_max: float = param(1.0, ge=0.0, doc="Highest acceleration a_ub (m/s^2), eq. 6e.")
+    turn_rate_max: float | None = param(
+        None, gt=0.0, doc=_preset("Turn-rate bound |w| <= w_ub (rad/s), eq. 6f (pi/6, pi/2).")
+    )
+    robot_radius: float = param(
+        0.0, ge=0.0, doc="Robot radius (m) if world.info has none; distances never below it."
+    )
+    human_radius: float = param(
+        0.0, ge=0.0, doc="Human radius (m) if world.info has none; d_s >= the two radii."
+    )
+    human_speed: Literal["prediction", "estimate"] = param(
+        "prediction",
+        doc="Human speed v_h per stage: from the predicted positions, or the estimate's speed.",
+    )
+    solver: str = param(
+        "osqp", doc="QP solver: 'osqp' (OSQP API directly) or another qpsolvers name."
+    )
+    max_sqp_iters: int = param(15, ge=1, le=200, doc="SQP iterations per horizon at most.")
+    sqp_tol: float = param(1e-4, gt=0.0, doc="SQP stops when no control changes by more.")
+    sqp_damping: float = param(
+        0.1, ge=0.0, doc="Proximal weight on control changes between SQP iterations."
+    )
+    constraint_backoff: float = param(
+        0.005, ge=0.0, doc="Tightening (m) of the distance rows so the roll-out keeps them."
+    )
+    check_tol: float = param(
+        1e-3, gt=0.0, doc="Largest constraint violation (m) a roll-out may have to be accepted."
+    )
+    stage1_tol: float = param(
+        0.1,
+        ge=0.0,
+        doc="Violation (m) of the constraints at stage 1, which the current state fixes, "
+        "beyond which every horizon is infeasible and the fallback runs.",
+    )
+    fallback: Literal["brake", "brake_turn"] = param(
+        "brake",
+        doc="When every horizon is infeasible: 'brake' (max deceleration, no turn) or "
+        "'brake_turn' (also turn away from the nearest obstacle or the human).",
+    )
+    warm_start: bool = param(True, doc="Start the SQP from the shifted previous solution.")
+
+    @field_validator("solver")
+    @classmethod
+    def _known_solver(cls, value: str) -> str:
+        if value == "osqp":
+            return value
+        import qpsolvers
+
+        if value not in qpsolvers.available_solvers:
+            raise ValueError(
+                f"unknown QP solver {value!r}; installed: {sorted(qpsolvers.available_solvers)}"
+            )
+        return value
+
+    @model_validator(mode="after")
+    def _band(self) -> MPCParams:
+        if self.comfort_min > self.comfort_max:
+            raise ValueError(
+                f"comfort_min ({self.comfort_min}) must be <= comfort_max ({self.comfort_max})"
+            )
+        return self
+
+    def resolved(self, key: str) -> Any:
+        """The value of ``key``, or its preset for the chosen objective when None."""
+        value = getattr(self, key)
+        return PRESETS[self.objective][key] if value is None else value
+
+
+def fallback_action(
+    robot: np.ndarray,
+    limits: Limits,
+    dt: float,
+    turn_away: bool = False,
+    threats: np.ndarray | None = None,
+) -> np.ndarray:
+    """Safe stop: the largest deceleration that keeps v >= 0, optionally turning away.
+
+    Parameters
+    ----------
+    robot : np.ndarray
+        ``(x, y, theta, v)``.
+    limits : Limits
+        Acceleration and turn-rate bounds.
+    dt : float
+        Control step (s).
+    turn_away : bool
+        Turn at the bound rate away from the nearest of ``threats``.
+    threats : np.ndarray, optional
+        Points to turn away from, shape (k, 2) (nearest obstacle points, the human).
+    """
+    x, y, th, v = (float(c) for c in robot[:4])
+    a = max(limits.accel[0], -max(v, 0.0) / dt)
+    w = 0.0
+    if turn_away and threats is not None and len(threats):
+        d = threats - np.array([x, y])
+        near = d[np.argmin(np.linalg.norm(d, axis=1))]
+        left = np.cos(th) * near[1] - np.sin(th) * near[0] > 0.0  # threat on the left
+        w = limits.turn_rate[0] if left else limits.turn_rate[1]
+    return np.array([a, w])
+
+
+class MPCPlanner(Planner):
+    """Human-following MPC (paper eq. 6) solved by sequential QP with OSQP.
+
+    Each control step: predicted human positions and speeds are resampled at the MPC
+    stages; the SQP solves horizon N; if infeasible the horizon shrinks (N-1, ..., 1); if
+    every horizon is infeasible the fallback brakes. ``Action.info`` reports ``horizon``,
+    ``fallback``, ``infeasible``, ``sqp_iters`` and ``cost``.
+    """
+
+    name: ClassVar[str] = "mpc"
+    Params: ClassVar[type[ParamSchema]] = MPCParams
+    requires: ClassVar[frozenset[str]] = frozenset({"robot:unicycle", "prediction:mean"})
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        self._sqp: UnicycleSQP | None = None
+        self._limits: Limits | None = None
+        self._shapes = Shapes.from_obstacles(())
+        self._previous: tuple[float, np.ndarray] | None = None
+        self._via_qpsolvers = False  # tests route OSQP through qpsolvers with this
+
+    # -- episode ------------------------------------------------------------------------
+
+    def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
+        """Build the QP pattern for the world's obstacles and forget the warm start."""
+        p = self.params
+        w_max = float(p.resolved("turn_rate_max"))
+        self._limits = limits_from(
+            world.info, (p.accel_min, p.accel_max), (-w_max, w_max), p.robot_radius,
+            p.human_radius,
+        )  # fmt: skip
+        self._shapes = Shapes.from_obstacles(world.obstacles)
+        self._sqp = UnicycleSQP(
+            self.settings(), self._shapes, solver=p.solver, via_qpsolvers=self._via_qpsolvers
+        )
+        self._previous = None
+
+    def settings(self) -> Settings:
+        """The problem constants after presets, world limits and body radii."""
+        p, lim = self.params, self._limits
+        if lim is None:
+            w_max = float(p.resolved("turn_rate_max"))
+            lim = Limits((p.accel_min, p.accel_max), (-w_max, w_max), p.robot_radius,
+                         p.human_radius)  # fmt: skip
+        return Settings(
+            horizon=p.horizon,
+            dt=p.dt,
+            objective=p.objective,
+            w_position=float(p.resolved("w_position")),
+            w_speed=float(p.resolved("w_speed")),
+            w_input=p.w_input,
+            safety=max(float(p.resolved("safety_distance")), lim.robot_radius + lim.human_radius),
+            margin=max(float(p.resolved("obstacle_margin")), lim.robot_radius),
+            comfort=p.resolved("comfort"),
+            comfort_band=(p.comfort_min, p.comfort_max),
+            comfort_distance=p.comfort_distance,
+            comfort_penalty=p.comfort_penalty,
+            accel=lim.accel,
+            turn_rate=lim.turn_rate,
+            backoff=p.constraint_backoff,
+            damping=p.sqp_damping,
+            max_iters=p.max_sqp_iters,
+            tol=p.sqp_tol,
+            check_tol=p.check_tol,
+        )
+
+    # -- control step -------------------------------------------------------------------
+
+    def problem(
+        self, t: float, robot: np.ndarray, prediction: Prediction, estimate: Estimate | None
+    ) -> Problem:
+        """The MPC problem of one control step (human reference at the MPC stages)."""
+        p = self.params
+        human, speed = human_reference(
+            t, prediction, estimate, p.horizon, p.dt, speed_from=p.human_speed
+        )
+        return Problem(np.array(robot[:4], float), human, speed)
+
+    def plan(
+        self,
+        t: float,
+        robot: np.ndarray,
+        prediction: Prediction | None,
+        estimate: Estimate | None,
+    ) -> Action:
+        """Solve eq. (6) at time ``t`` and return the first control ``(a, w)``."""
+        if self._sqp is None:
+            raise RuntimeError("MPCPlanner.plan() called before reset()")
+        if prediction is None or prediction.mean is None or len(prediction.mean) == 0:
+            u = fallback_action(robot, self._limits, self.params.dt)
+            return Action(u=u, info=self._info(0, 1, 1, 0, np.nan))
+        prob = self.problem(t, robot, prediction, estimate)
+        return self.solve(t, prob)
+
+    def solve(self, t: float, prob: Problem) -> Action:
+        """Shrinking-horizon SQP on ``prob``; fall back when no horizon is feasible."""
+        s = self._sqp.s
+        N = s.horizon
+        if self._stage1_violation(prob) > self.params.stage1_tol:
+            return self._fallback(prob, iters=0)
+        U0 = self._initial_controls(t)
+        total = 0
+        for n in range(N, 0, -1):
+            res = self._sqp.solve(prob, n, U0)
+            total += res.iters
+            if res.ok:
+                self._previous = (t, res.controls.copy())
+                return Action(
+                    u=res.controls[0].copy(),
+                    info=self._info(n, 0, int(n < N), total, res.cost),
+                )
+        return self._fallback(prob, iters=total)
+
+    def _fallback(self, prob: Problem, iters: int) -> Action:
+        self._previous = None
+        threats = [prob.human[1]]
+        if self._shapes.count:
+            normal, offset, gap = separation(self._shapes, prob.state[None, :2])
+            # a point towards each obstacle (normals point from the obstacle to the robot)
+            threats += list(prob.state[:2] - normal[:, 0] * np.maximum(gap[:, 0, None], 0.1))
+        u = fallback_action(
+            prob.state, self._limits, self.params.dt,
+            turn_away=self.params.fallback == "brake_turn", threats=np.array(threats),
+        )  # fmt: skip
+        return Action(u=u, info=self._info(0, 1, 1, iters, np.nan))
+
+    @staticmethod
+    def _info(horizon: int, fallback: int, infeasible: int, iters: int, cost: float) -> dict:
+        return {
+            "horizon": float(horizon),
+            "fallback": float(fallback),
+            "infeasible": float(infeasible),
+            "sqp_iters": float(iters),
+            "cost": float(cost),
+        }
+
+    def _initial_controls(self, t: float) -> np.ndarray:
+        N, dt = self.params.horizon, self.params.dt
+        U = np.zeros((N, 2))
+        if self.params.warm_start and self._previous is not None:
+            t_prev, prev = self._previous
+            shift = int(round((t - t_prev) / dt))
+            if 0 <= shift < N:
+                U[: N - shift] = prev[shift:]
+                U[N - shift :] = prev[-1]
+        return U
+
+    def _stage1_violation(self, prob: Problem) -> float:
+        """Violation of (6h-6j) at stage 1 and on segment 0, which no control changes."""
+        s = self._sqp.s
+        x, y, th, v = prob.state
+        p1 = np.array([x + v * np.cos(th) * s.dt, y + v * np.sin(th) * s.dt])
+        worst = s.safety - float(np.linalg.norm(p1 - prob.human[1]))
+        if self._shapes.count:
+            _, _, gap = separation(self._shapes, prob.state[None, :2], p1[None])
+            worst = max(worst, float(np.max(s.margin - gap)))
+        return worst

@@ -1,0 +1,444 @@
+"""Sequential QP for the human-following MPC of paper eq. (6).
+
+Decision vector (multiple-shooting layout, stages ``i = 1..N``)::
+
+    x = [a_0, w_0, ..., a_{N-1}, w_{N-1},            controls (6e, 6f)
+         px_1, py_1, th_1, v_1, ..., v_N,            states (6b-6d)
+         s_1..s_N   (objective "2015": epigraph of |.|)
+         r_1..r_N   (comfort "soft": band slacks)]
+
+Each iteration linearises around the unicycle roll-out of the current controls (so every
+iterate is dynamically feasible), builds the QP values into the fixed pattern and solves it;
+the next controls are the QP's. A proximal term on the controls damps the steps (it vanishes
+at a fixed point, which is therefore a KKT point of eq. 6).
+
+A shorter horizon ``n < N`` (shrinking horizon) reuses the same pattern: rows of stages
+beyond ``n`` get infinite bounds and their costs are zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import Shapes, separation
+from .qp import INF, Pattern, QPSolver
+from .scene import rollout
+
+__all__ = ["Problem", "SQPResult", "UnicycleSQP"]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One MPC problem instance (the values of eq. 6 at one control step).
+
+    Attributes
+    ----------
+    state : np.ndarray
+        Robot ``(x, y, theta, v)`` at the control time (6k-6m).
+    human : np.ndarray
+        Predicted human positions at stages ``0..N``, shape (N + 1, 2).
+    human_speed : np.ndarray
+        Predicted human speeds at stages ``0..N``, shape (N + 1,).
+    """
+
+    state: np.ndarray
+    human: np.ndarray
+    human_speed: np.ndarray
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Constants of the MPC problem (see :class:`~.planner.MPCPlanner` parameters)."""
+
+    horizon: int
+    dt: float
+    objective: str
+    w_position: float
+    w_speed: float
+    w_input: float
+    safety: float
+    margin: float
+    comfort: str
+    comfort_band: tuple[float, float]
+    comfort_distance: float
+    comfort_penalty: float
+    accel: tuple[float, float]
+    turn_rate: tuple[float, float]
+    backoff: float
+    damping: float
+    max_iters: int
+    tol: float
+    check_tol: float
+
+
+@dataclass
+class SQPResult:
+    """Outcome of the SQP at one horizon."""
+
+    ok: bool
+    controls: np.ndarray
+    states: np.ndarray
+    iters: int
+    cost: float
+    reason: str = ""
+
+
+class UnicycleSQP:
+    """Fixed-pattern sequential QP of eq. (6) for ``shapes`` obstacles.
+
+    Parameters
+    ----------
+    settings : Settings
+        Problem constants.
+    shapes : Shapes
+        Static obstacles.
+    solver : str
+        QP solver name (see :class:`~.qp.QPSolver`).
+    via_qpsolvers : bool
+        Route OSQP through qpsolvers too.
+    """
+
+    def __init__(
+        self, settings: Settings, shapes: Shapes, solver: str = "osqp", via_qpsolvers: bool = False
+    ):
+        self.s = settings
+        self.shapes = shapes
+        self._build()
+        Pm, Pperm = self._P.finish()
+        Am, Aperm = self._A.finish()
+        self.qp = QPSolver(Pm, Pperm, Am, Aperm, solver=solver, via_qpsolvers=via_qpsolvers)
+
+    # -- structure ----------------------------------------------------------------------
+
+    def _build(self) -> None:
+        s, N = self.s, self.s.horizon
+        self.iu = 0
+        self.ix = 2 * N
+        nv = 6 * N
+        self.i_eps = nv if s.objective == "2015" else -1
+        nv += N if s.objective == "2015" else 0
+        self.i_slack = nv if s.comfort == "soft" else -1
+        nv += N if s.comfort == "soft" else 0
+        self.nv = nv
+
+        def xi(i: int, c: int) -> int:  # state c of stage i (1..N)
+            return self.ix + 4 * (i - 1) + c
+
+        self._xi = xi
+        P = Pattern(nv, nv)
+        self.P_slots = np.array([P.add(j, j) for j in range(nv)])  # diagonal cost
+        self._P = P
+
+        rows: list[tuple[int, int]] = []  # (row, col) in order; slots are list indices
+        r = 0
+        self.dyn_lin = []  # slots of the linearised entries: (i, vx, thx, vy, thy)
+        for i in range(N):
+            for c in range(4):
+                rows.append((r + c, xi(i + 1, c)))
+            if i >= 1:
+                base = len(rows)
+                rows += [(r, xi(i, 0)), (r + 1, xi(i, 1)), (r + 2, xi(i, 2)), (r + 3, xi(i, 3))]
+                rows += [(r, xi(i, 3)), (r, xi(i, 2)), (r + 1, xi(i, 3)), (r + 1, xi(i, 2))]
+                self.dyn_lin.append(base + 4)
+            rows += [(r + 2, 2 * i + 1), (r + 3, 2 * i)]
+            r += 4
+        self.r_dyn = (0, r)
+        self.r_u = (r, r + 2 * N)
+        rows += [(r + j, j) for j in range(2 * N)]
+        r += 2 * N
+        self.r_v = (r, r + N)
+        rows += [(r + i - 1, xi(i, 3)) for i in range(1, N + 1)]
+        r += N
+
+        def point_rows(extra_col=None):
+            nonlocal r
+            start = r
+            for i in range(1, N + 1):
+                rows.extend([(r, xi(i, 0)), (r, xi(i, 1))])
+                if extra_col is not None:
+                    rows.append((r, extra_col(i)))
+                r += 1
+            return start
+
+        self.r_safe = point_rows()
+        self.r_clo = self.r_chi = -1
+        if s.comfort != "off":
+            slack = (lambda i: self.i_slack + i - 1) if s.comfort == "soft" else None
+            self.r_clo = point_rows(slack)
+            self.r_chi = point_rows(slack)
+        k = self.shapes.count
+        self.r_obs_pt = r  # k blocks of N rows
+        for _ in range(k):
+            point_rows()
+        self.r_obs_seg = r  # k blocks of 2 (N - 1) rows: segment i = 1..N-1, ends i, i + 1
+        for _ in range(k):
+            for i in range(1, N):
+                for end in (i, i + 1):
+                    rows.extend([(r, xi(end, 0)), (r, xi(end, 1))])
+                    r += 1
+        self.r_epi = -1
+        if s.objective == "2015":
+            self.r_epi = r  # rows: eps_i - g.p_i >= c_i, then eps_i + g.p_i >= -c_i
+            for _ in range(2):
+                for i in range(1, N + 1):
+                    rows.extend([(r, self.i_eps + i - 1), (r, xi(i, 0)), (r, xi(i, 1))])
+                    r += 1
+        self.r_slack = -1
+        if s.comfort == "soft":
+            self.r_slack = r
+            rows += [(r + i, self.i_slack + i) for i in range(N)]
+            r += N
+        self.m = r
+        A = Pattern(r, nv)
+        for rr, cc in rows:
+            A.add(rr, cc)
+        self._A = A
+        self._entries = np.array(rows)
+        self._consts = self._constant_values()
+
+    def _constant_values(self) -> np.ndarray:
+        """A's values that never change: dynamics identities, bounds, slack coefficients."""
+        s, N = self.s, self.s.horizon
+        vals = np.zeros(len(self._entries))
+        rows, cols = self._entries[:, 0], self._entries[:, 1]
+        d0, d1 = self.r_dyn
+        dyn = (rows >= d0) & (rows < d1)
+        is_next = np.zeros_like(dyn)
+        for i in range(N):
+            for c in range(4):
+                is_next |= (rows == 4 * i + c) & (cols == self._xi(i + 1, c))
+        vals[dyn & is_next] = 1.0
+        prev = np.zeros_like(dyn)
+        for i in range(1, N):
+            for c in range(4):
+                prev |= (rows == 4 * i + c) & (cols == self._xi(i, c))
+        vals[dyn & prev] = -1.0
+        ctrl = dyn & (cols < 2 * N)
+        vals[ctrl] = -s.dt
+        box = (rows >= self.r_u[0]) & (rows < self.r_v[1])
+        vals[box] = 1.0
+        if s.comfort == "soft":
+            sl = cols >= self.i_slack
+            lo_block = (rows >= self.r_clo) & (rows < self.r_clo + N)
+            vals[sl & lo_block] = 1.0
+            vals[sl & ~lo_block & (rows < self.r_slack)] = -1.0
+            vals[rows >= self.r_slack] = 1.0
+        if s.objective == "2015":
+            vals[(cols >= self.i_eps) & (cols < self.i_eps + N)] = 1.0
+        return vals
+
+    # -- one SQP solve --------------------------------------------------------------------
+
+    def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
+        """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
+        s = self.s
+        U = self._feasible_controls(prob.state, np.array(controls, float))
+        y = None
+        iters = 0
+        status = "solved"
+        for iters in range(1, s.max_iters + 1):  # noqa: B007 - used after the loop
+            X = rollout(prob.state, U, s.dt)
+            P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X)
+            res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0, y0=y)
+            status = res.status
+            if status != "solved":
+                break
+            y = res.y
+            U_new = self._feasible_controls(prob.state, res.x[: 2 * s.horizon].reshape(-1, 2))
+            step = float(np.max(np.abs(U_new - U)))
+            U = U_new
+            if step < s.tol:
+                break
+        X = rollout(prob.state, U, s.dt)
+        cost = self.cost(prob, n, U, X)
+        if status == "infeasible":
+            return SQPResult(False, U, X, iters, cost, "QP infeasible")
+        if status != "solved":
+            return SQPResult(False, U, X, iters, cost, "QP solver failed")
+        worst = self.violation(prob, n, X)
+        if worst > s.check_tol:
+            return SQPResult(False, U, X, iters, cost, f"constraint violated by {worst:.3g}")
+        return SQPResult(True, U, X, iters, cost)
+
+    def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""
+        s = self.s
+        U[:, 0] = np.clip(U[:, 0], *s.accel)
+        U[:, 1] = np.clip(U[:, 1], *s.turn_rate)
+        v = float(state[3])
+        for i in range(len(U)):
+            U[i, 0] = max(U[i, 0], -v / s.dt)
+            v = max(v + U[i, 0] * s.dt, 0.0)
+        return U
+
+    def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray):
+        s, N, dt = self.s, self.s.horizon, self.s.dt
+        x0 = prob.state
+        H, VH = prob.human, prob.human_speed
+        pos = X[1:, :2]
+        active = np.arange(1, N + 1) <= n  # stage i has a cost
+        cons = active & (np.arange(1, N + 1) >= 2)  # stage 1 is fixed by the current state
+
+        # cost: 1/2 x'Px + q'x (eq. 6a; "2015": w1 eps_i with eps_i >= |e_i|)
+        Pd = np.zeros(self.nv)
+        q = np.zeros(self.nv)
+        Pd[: 2 * N] = 2.0 * (s.w_input + s.damping)
+        q[: 2 * N] = -2.0 * s.damping * U.ravel()
+        ipx = self.ix + 4 * np.arange(N)
+        w_pos = np.where(active, s.w_position, 0.0)
+        w_spd = np.where(active, s.w_speed, 0.0)
+        if s.objective == "2014":
+            for c in range(2):
+                Pd[ipx + c] = 2.0 * w_pos
+                q[ipx + c] = -2.0 * w_pos * H[1:, c]
+        else:
+            rho = s.w_position  # proximal curvature on the positions
+            for c in range(2):
+                Pd[ipx + c] = 2.0 * rho * active
+                q[ipx + c] = -2.0 * rho * active * pos[:, c]
+            Pd[self.i_eps : self.i_eps + N] = 1e-9
+            q[self.i_eps : self.i_eps + N] = w_pos
+        Pd[ipx + 3] = 2.0 * w_spd
+        q[ipx + 3] = -2.0 * w_spd * VH[1:]
+        if s.comfort == "soft":
+            Pd[self.i_slack : self.i_slack + N] = 1e-9
+            q[self.i_slack : self.i_slack + N] = s.comfort_penalty * active
+
+        vals = self._consts.copy()
+        lo = np.full(self.m, -INF)
+        up = np.full(self.m, INF)
+        # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
+        th, v = X[1:N, 2], X[1:N, 3]
+        c, sn = np.cos(th), np.sin(th)
+        for k, slot in enumerate(self.dyn_lin):
+            vals[slot : slot + 4] = (-dt * c[k], dt * v[k] * sn[k], -dt * sn[k], -dt * v[k] * c[k])
+        rhs = np.zeros(4 * N)
+        rhs[:4] = (
+            x0[0] + dt * x0[3] * np.cos(x0[2]),
+            x0[1] + dt * x0[3] * np.sin(x0[2]),
+            x0[2],
+            x0[3],
+        )
+        rhs[4::4] = dt * v * sn * th
+        rhs[5::4] = -dt * v * c * th
+        lo[: 4 * N] = up[: 4 * N] = rhs
+        a0, a1 = self.r_u
+        lo[a0:a1:2], up[a0:a1:2] = s.accel
+        lo[a0 + 1 : a1 : 2], up[a0 + 1 : a1 : 2] = s.turn_rate
+        v0, v1 = self.r_v
+        lo[v0:v1] = np.where(active, 0.0, -INF)
+
+        # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
+        rel = pos - H[1:]
+        dist = np.linalg.norm(rel, axis=1)
+        heading = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])
+        away = np.where(dist[:, None] > 1e-9, rel / np.maximum(dist, 1e-9)[:, None], heading)
+        nh = np.sum(away * H[1:], axis=1)
+        self._point_rows(vals, lo, self.r_safe, away, np.where(cons, s.safety + s.backoff + nh, -INF))
+        if s.comfort != "off":
+            cmin, cmax = s.comfort_band
+            self._point_rows(vals, lo, self.r_clo, away, np.where(cons, cmin + nh, -INF))
+            self._point_rows(vals, up, self.r_chi, away, np.where(cons, cmax + nh, INF))
+            if s.comfort == "soft":
+                lo[self.r_slack : self.r_slack + N] = 0.0
+
+        # obstacles: way points (6i) and segments between way points (6j)
+        k = self.shapes.count
+        if k:
+            a = np.vstack([pos, pos[:-1]])
+            b = np.vstack([pos, pos[1:]])
+            normal, offset, _ = separation(self.shapes, a, b)
+            need = offset + s.margin + s.backoff
+            for j in range(k):
+                r0 = self.r_obs_pt + j * N
+                self._point_rows(vals, lo, r0, normal[j, :N], np.where(cons, need[j, :N], -INF))
+                r0 = self.r_obs_seg + j * 2 * (N - 1)
+                seg_on = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
+                nrm = np.repeat(normal[j, N:], 2, axis=0)
+                req = np.repeat(np.where(seg_on, need[j, N:], -INF), 2)
+                # the segment's first end at stage 1 is fixed: keep what it already has
+                if N > 1:
+                    have = float(nrm[0] @ pos[0])
+                    req[0] = min(req[0], have - s.backoff)
+                self._point_rows(vals, lo, r0, nrm, req)
+
+        if s.objective == "2015":
+            e = dist**2 - s.comfort_distance**2
+            g = 2.0 * rel
+            cst = e - np.sum(g * pos, axis=1)
+            r0 = self.r_epi
+            self._epi_rows(vals, r0, -g)
+            self._epi_rows(vals, r0 + N, g)
+            lo[r0 : r0 + N] = np.where(active, cst, -INF)
+            lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
+
+        xw = np.zeros(self.nv)
+        xw[: 2 * N] = U.ravel()
+        xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
+        if s.objective == "2015":
+            xw[self.i_eps : self.i_eps + N] = np.abs(dist**2 - s.comfort_distance**2)
+        return Pd, q, vals, lo, up, xw
+
+    def _point_rows(self, vals, bound, r0, normal, value):
+        """Fill rows ``r0..`` whose first two entries are (px, py) coefficients."""
+        m = len(normal)
+        idx = self._row_first_slot[r0 : r0 + m]
+        vals[idx] = normal[:, 0]
+        vals[idx + 1] = normal[:, 1]
+        bound[r0 : r0 + m] = value
+
+    def _epi_rows(self, vals, r0, g):
+        idx = self._row_first_slot[r0 : r0 + len(g)]
+        vals[idx + 1] = g[:, 0]
+        vals[idx + 2] = g[:, 1]
+
+    @property
+    def _row_first_slot(self) -> np.ndarray:
+        if not hasattr(self, "_first"):
+            rows = self._entries[:, 0]
+            first = np.full(self.m, -1)
+            for slot in range(len(rows) - 1, -1, -1):
+                first[rows[slot]] = slot
+            self._first = first
+        return self._first
+
+    # -- evaluation -------------------------------------------------------------------
+
+    def cost(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray) -> float:
+        """Objective (6a) of the roll-out over stages ``1..n``, with the input weight."""
+        s = self.s
+        rel = X[1 : n + 1, :2] - prob.human[1 : n + 1]
+        d2 = np.sum(rel**2, axis=1)
+        if s.objective == "2014":
+            pos = s.w_position * np.sum(d2)
+        else:
+            pos = s.w_position * np.sum(np.abs(d2 - s.comfort_distance**2))
+        spd = s.w_speed * np.sum((X[1 : n + 1, 3] - prob.human_speed[1 : n + 1]) ** 2)
+        return float(pos + spd + s.w_input * np.sum(U[:n] ** 2))
+
+    def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:
+        """Largest violation of the distance constraints by a roll-out (stages 2..n).
+
+        The uncontrollable first stage counts only by how much worse its segment got.
+        """
+        s = self.s
+        worst = 0.0
+        if n >= 2:
+            d = np.linalg.norm(X[2 : n + 1, :2] - prob.human[2 : n + 1], axis=1)
+            worst = max(worst, float(np.max(s.safety - d)))
+            if s.comfort == "hard":
+                worst = max(worst, float(np.max(s.comfort_band[0] - d)))
+                worst = max(worst, float(np.max(d - s.comfort_band[1])))
+            if self.shapes.count:
+                pts = X[2 : n + 1, :2]
+                _, _, gp = separation(self.shapes, pts)
+                worst = max(worst, float(np.max(s.margin - gp)))
+                _, _, gs = separation(self.shapes, X[1:n, :2], X[2 : n + 1, :2])
+                _, _, g1 = separation(self.shapes, X[1:2, :2])
+                allowed = np.minimum(s.margin, g1[:, :1])  # segment 1 starts at fixed p_1
+                need = np.full_like(gs, s.margin)
+                need[:, :1] = allowed
+                worst = max(worst, float(np.max(need - gs)))
+        return worst
