@@ -191,6 +191,10 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
             rows.append(row)
     columns = [*BASE_COLUMNS, *plan.factors, *sorted(metric_names)]
     table = pd.DataFrame(rows, columns=columns)
+    # Study order, not order of appearance, for every table and plot of the analyses.
+    table["condition"] = pd.Categorical(table["condition"], [c.name for c in plan.conditions])
+    for factor, levels in plan.file.factors.items():
+        table[factor] = pd.Categorical(table[factor], [*levels, ""])
     apply_exclusions(plan, table)
     return table, failures
 

@@ -460,7 +460,9 @@ class FieldParams(ParamSchema):
     robot_start: list[float] = param(
         [6.67, 3.33, 0.0, 1.0], doc="Robot start [x, y, theta (rad), v (m/s)]."
     )
-    arc_radius: float = param(5.0, gt=0, le=1e3, doc="Radius of the human's arc around circles (m).")
+    arc_radius: float = param(
+        5.0, gt=0, le=1e3, doc="Radius of the human's arc around circles (m)."
+    )
     rounding_margin: float = param(
         1.0, ge=0, le=1e3, doc="Destinations within arc_radius + this of a circle are rounded (m)."
     )
@@ -604,9 +606,7 @@ class FieldSimulator(Simulator):
             if np.linalg.norm(d - prev) < _EPS:
                 raise _LayoutError("destinations", f"destination {i} equals the previous point")
             prev = d
-        pieces = _build_path(
-            start, dests, circles, p.arc_radius, p.rounding_margin, p.human_radius
-        )
+        pieces = _build_path(start, dests, circles, p.arc_radius, p.rounding_margin, p.human_radius)
         space, owner = _static_space(p.obstacles)
         for key, q, r in (
             ("human_start", p.human_start, p.human_radius),

@@ -246,8 +246,9 @@ class ARMAPredictor(Predictor):
     The forecast variance per coordinate, plus the estimate's position covariance, is the
     predicted covariance (coordinates independent).
 
-    Parameters are refitted (maximum likelihood, statsmodels) every ``refit_every`` calls of
-    :meth:`predict`; in between the last parameters are applied to the current window.
+    Parameters are re-estimated every ``refit_every`` calls of :meth:`predict` (Burg's method
+    for pure AR models, the default; exact maximum likelihood, warm-started, with an MA part);
+    in between the last parameters are applied to the current window.
     Until ``min(min_history, window)`` resampled points exist, or when a fit fails or forecasts a
     non-finite value, the prediction is the ``cv`` predictor's with the same step, horizon
     and noise; ``last_method`` says which was used and ``n_fallbacks`` counts the fallbacks.
@@ -258,8 +259,10 @@ class ARMAPredictor(Predictor):
     provides: ClassVar[frozenset[str]] = frozenset({"prediction:mean", "prediction:cov"})
 
     class Params(_HorizonParams):
-        ar_order: int = param(1, ge=0, le=5, doc="AR order p of the displacement model.")
-        ma_order: int = param(1, ge=0, le=5, doc="MA order q of the displacement model.")
+        ar_order: int = param(2, ge=0, le=5, doc="AR order p of the displacement model.")
+        ma_order: int = param(
+            0, ge=0, le=5, doc="MA order q of the displacement model (> 0: slower MLE fit)."
+        )
         window: int = param(
             20, ge=5, le=1000, doc="Resampled history used for fitting (points at 'step')."
         )
@@ -363,8 +366,9 @@ class ARMAPredictor(Predictor):
             if np.ptp(np.diff(series)) < 1e-9:
                 self._fitted = None  # (nearly) constant velocity: CV is exact, ARMA degenerate
                 return None
-            stored = None if refit or self._fitted is None else self._fitted[i]
-            result = _arima(series, p.ar_order, p.ma_order, stored, n_ahead)
+            last = None if self._fitted is None else self._fitted[i]
+            stored = None if refit else last
+            result = _arima(series, p.ar_order, p.ma_order, stored, n_ahead, start=last)
             if result is None:
                 self._fitted = None
                 return None
@@ -377,16 +381,29 @@ class ARMAPredictor(Predictor):
 
 
 def _arima(
-    series: np.ndarray, p: int, q: int, params: np.ndarray | None, n_ahead: int
+    series: np.ndarray,
+    p: int,
+    q: int,
+    params: np.ndarray | None,
+    n_ahead: int,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Fit (or, given ``params``, filter) ARIMA(p, 1, q) with drift and forecast ``n_ahead``."""
+    """Forecast ``n_ahead`` steps of ARIMA(p, 1, q) with drift; fit first if ``params`` is None.
+
+    Pure AR models (``q == 0``) are fitted by Burg's method on the demeaned displacements
+    (drift = their mean): closed form, fast and always stationary. With an MA part the fit is
+    statsmodels' exact maximum likelihood, warm-started from ``start``. Either way the forecast
+    and its variance come from the state-space model of the levels with those parameters.
+    """
     from statsmodels.tsa.arima.model import ARIMA  # heavy import, only when used
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            if params is None:
+                params = _fit(series, p, q, start)
             model = ARIMA(series, order=(p, 1, q), trend="t")
-            result = model.fit() if params is None else model.filter(params)
+            result = model.filter(params, cov_type="none")
             forecast = result.get_forecast(n_ahead)
             f_mean = np.asarray(forecast.predicted_mean, dtype=float)
             f_var = np.asarray(forecast.var_pred_mean, dtype=float)
@@ -394,7 +411,22 @@ def _arima(
         return None
     if not (np.all(np.isfinite(f_mean)) and np.all(np.isfinite(f_var))):
         return None
-    return f_mean, f_var, np.asarray(result.params, dtype=float)
+    return f_mean, f_var, np.asarray(params, dtype=float)
+
+
+def _fit(series: np.ndarray, p: int, q: int, start: np.ndarray | None) -> np.ndarray:
+    """Parameters ``[drift, ar..., ma..., sigma2]`` of ARIMA(p, 1, q) with drift."""
+    from statsmodels.tsa.arima.model import ARIMA
+
+    if q == 0:
+        steps = np.diff(series)
+        drift = float(steps.mean())
+        if p == 0:
+            return np.array([drift, float(np.var(steps))])
+        ar = ARIMA(steps - drift, order=(p, 0, 0), trend="n").fit(method="burg")
+        return np.r_[drift, ar.params]
+    model = ARIMA(series, order=(p, 1, q), trend="t")
+    return np.asarray(model.fit(start_params=start, cov_type="none").params, dtype=float)
 
 
 @hookimpl

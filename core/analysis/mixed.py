@@ -68,15 +68,25 @@ def fit_mixed_model(
             f"formula {spec.formula!r} does not fit the table ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0]}); columns: {', '.join(columns)}"
         ) from exc
+    # First BFGS with a tight gradient tolerance: statsmodels' default (L-BFGS) stops ~1e-5
+    # short of the optimum, visible in the variance components, SEs and Wald tests. When that
+    # does not converge, statsmodels' default fit decides (its warnings are the ones shown).
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        # BFGS with a tight gradient tolerance: statsmodels' default (L-BFGS) stops ~1e-5 short
-        # of the optimum, visible in the variance components and hence in SEs and Wald tests.
-        res = model.fit(reml=spec.reml, method=["bfgs", "lbfgs"], gtol=1e-10)
+        res = model.fit(reml=spec.reml, method="bfgs", gtol=1e-10)
+    if not res.converged or any(issubclass(w.category, ConvergenceWarning) for w in caught):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = model.fit(reml=spec.reml)
     seen = set()
     for w in caught:
         if issubclass(w.category, ConvergenceWarning | RuntimeWarning | UserWarning):
             text = str(w.message).splitlines()[0]
+            # statsmodels tries optimisers in turn; a failed attempt followed by a converged
+            # one is not worth a note
+            retry = text.startswith(("Retrying MixedLM", "Maximum Likelihood optimization"))
+            if retry and res.converged:
+                continue
             if text not in seen:
                 seen.add(text)
                 notes.append(f"MixedLM warning: {text}")

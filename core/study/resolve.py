@@ -296,6 +296,7 @@ class _Resolver:
     def _crossed(self) -> list[tuple[str, dict[str, Any], dict[str, str], dict[str, str]]]:
         factors = self.study.factors
         per_factor = []
+        shorthand: set[tuple[str, str]] = set()
         for factor, levels in factors.items():
             if not levels:
                 self.problems.append(f"factors.{factor}: needs at least one level")
@@ -311,6 +312,7 @@ class _Resolver:
                         )
                         continue
                     value = {factor: value}
+                    shorthand.add((factor, level))
                 bad = sorted(set(value) - set(CONDITION_KINDS))
                 if bad:
                     self.problems.append(
@@ -335,7 +337,9 @@ class _Resolver:
                             f"{factor!r} both choose the {kind}; let one choose it and the "
                             "other set parameters only"
                         )
-                    place = f"factors.{factor}.{level}.{kind}"
+                    place = f"factors.{factor}.{level}"
+                    if (factor, level) not in shorthand:
+                        place += f".{kind}"
                     if is_choice:
                         named_by[kind] = factor
                         named_at[kind] = place

@@ -149,6 +149,11 @@ def separation(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Best separating half-plane between segments ``[a, b]`` and every obstacle.
 
+    For convex sectors and balls disjoint from the segment the normal is the direction of
+    the closest pair (closed form, exact); pairs that touch, intersect, involve a polygon or
+    a non-convex sector (span > pi), or fail the closed form's self-check use a search over
+    the normal's angle (coarse grid, then golden section).
+
     Parameters
     ----------
     shapes : Shapes
@@ -171,6 +176,81 @@ def separation(
     k, m = shapes.count, len(a)
     if k == 0 or m == 0:
         return np.zeros((k, m, 2)), np.zeros((k, m)), np.full((k, m), np.inf)
+    ks = len(shapes.radius)
+    if ks == 0:
+        return _search(shapes, a, b)
+    normal, offset, gap, ok = _closed_form(shapes, a, b)
+    if ks < k or not ok.all():
+        n2, o2, g2 = _search(shapes, a, b)
+        bad = np.ones((k, m), bool)
+        bad[:ks] = ~ok
+        normal[bad], offset[bad], gap[bad] = n2[bad], o2[bad], g2[bad]
+    return normal, offset, gap
+
+
+def _proj(p, s0, s1):
+    """Closest points of segments ``[s0, s1]`` to ``p`` (all (..., 2))."""
+    d = s1 - s0
+    den = np.maximum(np.sum(d * d, -1), 1e-300)
+    t = np.clip(np.sum((p - s0) * d, -1) / den, 0.0, 1.0)
+    return s0 + t[..., None] * d
+
+
+def _on_sector(p, c, r, start, span, e1, e2):
+    """Candidate closest points of sectors to points ``p`` outside them (arc, two edges)."""
+    v = p - c
+    dist = np.linalg.norm(v, axis=-1)
+    arc = c + r[..., None] * v / np.maximum(dist, 1e-300)[..., None]
+    in_arc = np.mod(np.arctan2(v[..., 1], v[..., 0]) - start, TWO_PI) <= span
+    cands = [np.where(in_arc[..., None], arc, _proj(p, c, e1)), _proj(p, c, e1), _proj(p, c, e2)]
+    return cands
+
+
+def _closed_form(shapes: Shapes, a: np.ndarray, b: np.ndarray):
+    """Closest-pair normals for sectors/balls; ``ok`` marks pairs the formula certifies."""
+    ks, m = len(shapes.radius), len(a)
+    c = np.broadcast_to(shapes.center[:, None, :], (ks, m, 2))
+    r = np.broadcast_to(shapes.radius[:, None], (ks, m))
+    st = np.broadcast_to(shapes.start[:, None], (ks, m))
+    sp = np.broadcast_to(shapes.span[:, None], (ks, m))
+    e1 = c + r[..., None] * np.stack([np.cos(st), np.sin(st)], -1)
+    e2 = c + r[..., None] * np.stack([np.cos(st + sp), np.sin(st + sp)], -1)
+    A = np.broadcast_to(a, (ks, m, 2))
+    B = np.broadcast_to(b, (ks, m, 2))
+    pairs = []  # (point on segment, point of the sector)
+    for end in (A, B):
+        pairs += [(end, q) for q in _on_sector(end, c, r, st, sp, e1, e2)]
+    for vert in (c, e1, e2):
+        pairs.append((_proj(vert, A, B), vert))
+    s_c = _proj(c, A, B)  # arc interior against the segment interior
+    pairs += [(s_c, q) for q in _on_sector(s_c, c, r, st, sp, e1, e2)[:1]]
+    S = np.stack([p for p, _ in pairs])
+    Q = np.stack([q for _, q in pairs])
+    d = np.linalg.norm(S - Q, axis=-1)
+    best = np.argmin(d, axis=0)
+    Sb = np.take_along_axis(S, best[None, ..., None], 0)[0]
+    Qb = np.take_along_axis(Q, best[None, ..., None], 0)[0]
+    db = np.take_along_axis(d, best[None], 0)[0]
+    normal = (Sb - Qb) / np.maximum(db, 1e-300)[..., None]
+    phi = np.arctan2(normal[..., 1], normal[..., 0])
+    offset = support(Shapes(shapes.center, shapes.radius, shapes.start, shapes.span), phi)
+    gap = np.minimum(np.sum(normal * A, -1), np.sum(normal * B, -1)) - offset
+    # certified: disjoint, convex, and the half-plane's gap equals the candidate distance
+    ok = (db > 1e-9) & (sp <= np.pi + 1e-12) & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
+    ok |= (sp >= TWO_PI - 1e-12) & (db > 1e-9) & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
+    k = shapes.count
+    out_n = np.zeros((k, m, 2))
+    out_o = np.zeros((k, m))
+    out_g = np.zeros((k, m))
+    out_n[:ks], out_o[:ks], out_g[:ks] = normal, offset, gap
+    return out_n, out_o, out_g, ok
+
+
+def _search(
+    shapes: Shapes, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Separating half-planes by a search over the normal's angle (any obstacle)."""
+    k, m = shapes.count, len(a)
     A = np.broadcast_to(a, (k, m, 2))
     B = np.broadcast_to(b, (k, m, 2))
     grid = np.linspace(0.0, TWO_PI, _N_COARSE, endpoint=False)

@@ -33,7 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "safety_distance": 1.0,
         "obstacle_margin": 1.0,
         "turn_rate_max": np.pi / 2,
-        "comfort": "hard",
+        "comfort": "soft",
     },
 }
 
@@ -103,7 +103,7 @@ class MPCParams(ParamSchema):
     max_sqp_iters: int = param(15, ge=1, le=200, doc="SQP iterations per horizon at most.")
     sqp_tol: float = param(1e-4, gt=0.0, doc="SQP stops when no control changes by more.")
     sqp_damping: float = param(
-        0.1, ge=0.0, doc="Proximal weight on control changes between SQP iterations."
+        1e-3, ge=0.0, doc="Initial proximal weight on control steps (adapted, Levenberg-Marquardt)."
     )
     constraint_backoff: float = param(
         0.005, ge=0.0, doc="Tightening (m) of the distance rows so the roll-out keeps them."

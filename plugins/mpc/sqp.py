@@ -28,6 +28,11 @@ from .scene import rollout
 
 __all__ = ["Problem", "SQPResult", "UnicycleSQP"]
 
+_MAX_HALVINGS = 4
+_RTOL = 1e-7  # stop when the merit improves by less than this, relative
+_MU_MIN, _MU_MAX = 1e-6, 1e4  # range of the proximal (Levenberg-Marquardt) weight
+_PENALTY = 1e3  # merit penalty per metre of constraint violation
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -191,6 +196,11 @@ class UnicycleSQP:
             rows += [(r + i, self.i_slack + i) for i in range(N)]
             r += N
         self.m = r
+        check = np.zeros(r, bool)
+        check[self.r_v[0] : self.r_obs_seg + 2 * k * (N - 1)] = True
+        if s.comfort == "soft":
+            check[self.r_clo : self.r_chi + N] = False
+        self._check_rows = check
         A = Pattern(r, nv)
         for rr, cc in rows:
             A.add(rr, cc)
@@ -235,21 +245,41 @@ class UnicycleSQP:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
         U = self._feasible_controls(prob.state, np.array(controls, float))
+        X = rollout(prob.state, U, s.dt)
         y = None
         iters = 0
         status = "solved"
+        mu = s.damping
         for iters in range(1, s.max_iters + 1):  # noqa: B007 - used after the loop
-            X = rollout(prob.state, U, s.dt)
-            P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X)
+            P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X, mu)
             res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0, y0=y)
             status = res.status
             if status != "solved":
                 break
             y = res.y
-            U_new = self._feasible_controls(prob.state, res.x[: 2 * s.horizon].reshape(-1, 2))
-            step = float(np.max(np.abs(U_new - U)))
-            U = U_new
-            if step < s.tol:
+            # backtracking on cost + penalty * violation of this iteration's rows: the
+            # Gauss-Newton model of the heading is only local (sin/cos), full steps can cycle
+            merit = self._merit(prob, n, U, X, lo, up)
+            U_qp = res.x[: 2 * s.horizon].reshape(-1, 2)
+            alpha, accepted = 1.0, False
+            for _ in range(_MAX_HALVINGS):
+                U_try = self._feasible_controls(prob.state, U + alpha * (U_qp - U))
+                X_try = rollout(prob.state, U_try, s.dt)
+                if self._merit(prob, n, U_try, X_try, lo, up) <= merit + 1e-12:
+                    accepted = True
+                    break
+                alpha *= 0.5
+            if not accepted:
+                if mu >= _MU_MAX:
+                    break  # no descent even for short steps: a local solution
+                mu *= 10.0
+                continue
+            # Levenberg-Marquardt: trust the model more after a full step, less otherwise
+            mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
+            step = float(np.max(np.abs(U_try - U)))
+            gain = merit - self._merit(prob, n, U_try, X_try, lo, up)
+            U, X = U_try, X_try
+            if step < s.tol or gain <= _RTOL * (1.0 + abs(merit)):
                 break
         X = rollout(prob.state, U, s.dt)
         cost = self.cost(prob, n, U, X)
@@ -262,6 +292,17 @@ class UnicycleSQP:
             return SQPResult(False, U, X, iters, cost, f"constraint violated by {worst:.3g}")
         return SQPResult(True, U, X, iters, cost)
 
+    def _merit(self, prob, n, U, X, lo, up) -> float:
+        """Cost plus penalty times the violation of the current distance rows by a roll-out."""
+        N = self.s.horizon
+        x = np.zeros(self.nv)
+        x[: 2 * N] = U.ravel()
+        x[self.ix : self.ix + 4 * N] = X[1:].ravel()
+        Ax = self.qp.A @ x
+        rows = self._check_rows
+        viol = np.sum(np.maximum(lo[rows] - Ax[rows], 0.0) + np.maximum(Ax[rows] - up[rows], 0.0))
+        return self.cost(prob, n, U, X) + _PENALTY * float(viol)
+
     def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""
         s = self.s
@@ -273,7 +314,7 @@ class UnicycleSQP:
             v = max(v + U[i, 0] * s.dt, 0.0)
         return U
 
-    def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray):
+    def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
         s, N, dt = self.s, self.s.horizon, self.s.dt
         x0 = prob.state
         H, VH = prob.human, prob.human_speed
@@ -284,8 +325,8 @@ class UnicycleSQP:
         # cost: 1/2 x'Px + q'x (eq. 6a; "2015": w1 eps_i with eps_i >= |e_i|)
         Pd = np.zeros(self.nv)
         q = np.zeros(self.nv)
-        Pd[: 2 * N] = 2.0 * (s.w_input + s.damping)
-        q[: 2 * N] = -2.0 * s.damping * U.ravel()
+        Pd[: 2 * N] = 2.0 * (s.w_input + mu)
+        q[: 2 * N] = -2.0 * mu * U.ravel()
         ipx = self.ix + 4 * np.arange(N)
         w_pos = np.where(active, s.w_position, 0.0)
         w_spd = np.where(active, s.w_speed, 0.0)
@@ -416,7 +457,12 @@ class UnicycleSQP:
         else:
             pos = s.w_position * np.sum(np.abs(d2 - s.comfort_distance**2))
         spd = s.w_speed * np.sum((X[1 : n + 1, 3] - prob.human_speed[1 : n + 1]) ** 2)
-        return float(pos + spd + s.w_input * np.sum(U[:n] ** 2))
+        band = 0.0
+        if s.comfort == "soft" and n >= 2:
+            d = np.sqrt(d2[1:])
+            lo_, hi_ = s.comfort_band
+            band = s.comfort_penalty * float(np.sum(np.maximum(lo_ - d, 0) + np.maximum(d - hi_, 0)))
+        return float(pos + spd + band + s.w_input * np.sum(U[:n] ** 2))
 
     def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:
         """Largest violation of the distance constraints by a roll-out (stages 2..n).

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 import pickle
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
+from hristudy.core.components import Planner
 from hristudy.core.params import ParameterError
 from hristudy.core.registry import Registry
 from hristudy.core.study.schema import ParticipantsSpec
+from hristudy.core.testing import parametrize_with_checks
 from hristudy.core.types import Action, Participant
 from hristudy.plugins import field
 from hristudy.plugins.field import FieldSimulator
@@ -100,7 +103,7 @@ def test_human_visits_destinations_in_order(episode):
     leg = np.array([tr.extra["leg"] for tr in truths])
     assert leg[0] == 0 and leg[-1] == 4 and np.all(np.diff(leg) >= 0)
     assert set(np.unique(leg)) == {0, 1, 2, 3, 4}
-    # 223.8 m of path at 1.5 m/s, no pauses
+    # 223.1 m of path at 1.5 m/s, no pauses
     assert truths[-1].done and not truths[-2].done
     assert 140 < t[-1] < 160
     length = np.sum(np.linalg.norm(np.diff(h, axis=0), axis=1))
@@ -227,7 +230,7 @@ def test_action_bounds_are_enforced():
     sim = FieldSimulator()
     _reset(sim)
     sim.step(Action(np.array([10.0, 5.0])))
-    x, y, th, v = sim.truth().robot
+    _, _, th, v = sim.truth().robot
     assert v == pytest.approx(1.0 + 1.0 * 0.05)
     assert th == pytest.approx(math.pi / 6 * 0.05)
     for _ in range(20):
@@ -279,7 +282,10 @@ def test_pickle_roundtrip():
         ({"destinations": [[30, 20], [130, 5]]}, "destinations"),
         ({"destinations": [[30, 20, 1]]}, "destinations.0"),
         ({"destinations": []}, "destinations"),
-        ({"obstacles": [{"kind": "circle", "center": [50, 50], "radius": -1}]}, "obstacles.0.radius"),
+        (
+            {"obstacles": [{"kind": "circle", "center": [50, 50], "radius": -1}]},
+            "obstacles.0.radius",
+        ),
         ({"obstacles": [{"kind": "sector", "center": [50, 50], "radius": 3}]}, "obstacles.0"),
         ({"obstacles": [{"kind": "circle", "center": [50], "radius": 3}]}, "obstacles.0.center"),
         ({"obstacles": [{"kind": "box", "center": [50, 50], "radius": 3}]}, "obstacles.0.kind"),
@@ -320,3 +326,35 @@ def test_traits_and_registration():
     assert registry.get("simulator", "field") is FieldSimulator
     with pytest.raises(ValueError, match="walking_speed"):
         _reset(FieldSimulator(), {"walking_speed": 0.0})
+
+
+def test_robot_stops_at_a_semicircle():
+    # drive east along y = 33 into the left half-disc centred (100, 33), r = 20
+    sim = FieldSimulator(robot_start=[70.0, 33.0, 0.0, 1.5])
+    _reset(sim, STILL)
+    truths = _run(sim, lambda tr: [0.5, 0.0], max_steps=400)
+    x = np.array([tr.robot[0] for tr in truths])
+    assert x.max() == pytest.approx(80.0 - 0.3, abs=1e-4)
+    assert truths[-1].extra["contact_obstacle"] == 1
+    # a point just inside the true arc, off the polygon's vertices, is inside the shape
+    space, _ = field._static_space(sim.params.obstacles)
+    a = math.pi + 0.3
+    inside = (100 + 19.999 * math.cos(a), 33 + 19.999 * math.sin(a))
+    assert space.point_query_nearest(inside, 0.0, field._OBSTACLE_FILTER).distance < 0
+
+
+class _Steer(Planner):
+    """Conformance partner: accelerate gently and turn."""
+
+    name: ClassVar[str] = "test-steer"
+
+    def reset(self, *, rng, participant, world):
+        pass
+
+    def plan(self, t, robot, prediction, estimate):
+        return Action(np.array([0.5, 0.2]))
+
+
+@parametrize_with_checks([FieldSimulator], partners={"planner": _Steer})
+def test_conformance(check):
+    check()

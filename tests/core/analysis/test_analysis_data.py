@@ -15,6 +15,9 @@ from hristudy.core.analysis import (
 
 pg = pytest.importorskip("pingouin")
 
+# pingouin itself uses a pandas keyword that pandas 3.1 deprecates
+pytestmark = pytest.mark.filterwarnings("ignore:The inplace keyword")
+
 
 @pytest.fixture
 def unbalanced(make_table):

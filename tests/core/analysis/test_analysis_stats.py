@@ -11,6 +11,9 @@ from hristudy.core.analysis import run_analysis
 
 pg = pytest.importorskip("pingouin")
 
+# pingouin itself uses a pandas keyword that pandas 3.1 deprecates
+pytestmark = pytest.mark.filterwarnings("ignore:The inplace keyword")
+
 TOL = 1e-6
 
 # Field (2013), Discovering Statistics Using IBM SPSS Statistics, 4th ed., ch. 13: Bushtucker
