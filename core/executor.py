@@ -14,6 +14,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from functools import lru_cache
 
+from threadpoolctl import threadpool_limits
+
 from .registry import Plugins, load_plugins
 from .session import SessionResult, run_session
 from .study.resolve import SessionSpec
@@ -64,8 +66,9 @@ def execute(
     if config.kind == "dask":
         yield from _dask(sessions, plugin_config, config, workers)
     elif workers == 1 or len(sessions) == 1:
-        for spec in sessions:
-            yield spec, run_session(spec, plugins)
+        with threadpool_limits(limits=1):
+            for spec in sessions:
+                yield spec, run_session(spec, plugins)
     else:
         yield from _pool(sessions, plugin_config, workers, config.chunk)
 
@@ -83,7 +86,9 @@ def _worker_plugins(config: PluginConfig) -> Plugins:
 
 def _run_chunk(chunk: list[SessionSpec], config: PluginConfig) -> list[SessionResult]:
     plugins = _worker_plugins(config)
-    return [run_session(spec, plugins) for spec in chunk]
+    # Sessions are the parallel unit: BLAS threads on top only oversubscribe the cores.
+    with threadpool_limits(limits=1):
+        return [run_session(spec, plugins) for spec in chunk]
 
 
 def _pool(

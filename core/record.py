@@ -35,9 +35,9 @@ class EpisodeRecord:
         Control times (K,) and actions (K, du).
     action_info : Mapping[str, np.ndarray]
         Planner diagnostics per control step (K,); NaN where a step did not report a key.
-    pred_t, pred_mean, pred_cov, goal_probs : np.ndarray | None
-        Predictions made at control steps: times (P,), means (P, H, d), covariances
-        (P, H, d, d), goal probabilities (P, G).
+    pred_t, pred_dt, pred_mean, pred_cov, goal_probs : np.ndarray | None
+        Predictions made at control steps: times (P,), horizon steps (P,), means (P, H, d),
+        covariances (P, H, d, d), goal probabilities (P, G).
     world, participant : World, Participant
         The episode's world and participant.
     done : bool
@@ -62,6 +62,7 @@ class EpisodeRecord:
     action: np.ndarray
     action_info: Mapping[str, np.ndarray]
     pred_t: np.ndarray
+    pred_dt: np.ndarray
     pred_mean: np.ndarray | None
     pred_cov: np.ndarray | None
     goal_probs: np.ndarray | None
@@ -101,6 +102,7 @@ class EpisodeRecord:
             "ctrl_t": self.ctrl_t,
             "action": self.action,
             "pred_t": self.pred_t,
+            "pred_dt": self.pred_dt,
         }
         optional = {
             "est_mode_probs": self.est_mode_probs,
@@ -159,6 +161,7 @@ class Recorder:
                 for k in info_keys
             },
             pred_t=np.array([p.t for p in preds]),
+            pred_dt=np.array([p.dt for p in preds]),
             pred_mean=_stack_optional([p.mean for p in preds]),
             pred_cov=_stack_optional([p.cov for p in preds]),
             goal_probs=_stack_optional([p.goal_probs for p in preds]),

@@ -1,3 +1,8 @@
 """Shipped plugins, registered explicitly (like any third-party plugin, but not by entry point)."""
 
-SHIPPED: tuple[str, ...] = ()
+SHIPPED: tuple[str, ...] = (
+    "hristudy.plugins.field",
+    "hristudy.plugins.estimators",
+    "hristudy.plugins.predictors",
+    "hristudy.plugins.accompany_metrics",
+)

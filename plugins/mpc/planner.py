@@ -204,6 +204,8 @@ class MPCPlanner(Planner):
         self._shapes = Shapes.from_obstacles(())
         self._previous: tuple[float, np.ndarray] | None = None
         self._via_qpsolvers = False  # tests route OSQP through qpsolvers with this
+        self.last_plan: np.ndarray | None = None
+        """States (n + 1, 4) of the last accepted plan (None after a fallback)."""
 
     # -- episode ------------------------------------------------------------------------
 
@@ -220,6 +222,7 @@ class MPCPlanner(Planner):
             self.settings(), self._shapes, solver=p.solver, via_qpsolvers=self._via_qpsolvers
         )
         self._previous = None
+        self.last_plan = None
 
     def settings(self) -> Settings:
         """The problem constants after presets, world limits and body radii."""
@@ -291,6 +294,7 @@ class MPCPlanner(Planner):
             total += res.iters
             if res.ok:
                 self._previous = (t, res.controls.copy())
+                self.last_plan = res.states[: n + 1].copy()
                 return Action(
                     u=res.controls[0].copy(),
                     info=self._info(n, 0, int(n < N), total, res.cost),
@@ -299,6 +303,7 @@ class MPCPlanner(Planner):
 
     def _fallback(self, prob: Problem, iters: int) -> Action:
         self._previous = None
+        self.last_plan = None
         threats = [prob.human[1]]
         if self._shapes.count:
             normal, offset, gap = separation(self._shapes, prob.state[None, :2])

@@ -1,0 +1,312 @@
+"""Tests of the ``mpc`` planner (paper eq. 6) and its obstacle geometry."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from hristudy.core.params import ParameterError
+from hristudy.core.types import Ball, Estimate, Participant, Prediction, Sector, World
+from hristudy.plugins.mpc import MPCPlanner
+from hristudy.plugins.mpc.geometry import Shapes, separation
+from hristudy.plugins.mpc.scene import rollout
+
+SEMI = Sector(np.array([100.0, 33.0]), 20.0, np.pi / 2, 3 * np.pi / 2)  # REFERENCE A field
+DISC = Ball(np.array([73.3, 13.3]), 3.33)
+TOL = 1e-3
+
+
+def make_world(*obstacles, **info) -> World:
+    return World("unicycle", 0.05, np.array([[0.0, 100.0], [0.0, 100.0]]), (), obstacles, info)
+
+
+def planner(world: World, **params) -> MPCPlanner:
+    mpc = MPCPlanner(**params)
+    mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    return mpc
+
+
+def straight_prediction(t, pos, vel, horizon=5, dt=0.5) -> Prediction:
+    mean = np.array([pos + vel * dt * (k + 1) for k in range(horizon)])
+    return Prediction(t, dt, mean=mean, cov=np.tile(np.eye(2), (horizon, 1, 1)))
+
+
+def estimate(t, pos, vel) -> Estimate:
+    return Estimate(t, np.array([pos[0], vel[0], pos[1], vel[1]]), np.eye(4), ("x", "vx", "y", "vy"))
+
+
+# -- independent geometry: exact point distance to a disc / sector of span <= pi -----------
+
+
+def point_distance(ob, p: np.ndarray) -> float:
+    c = np.asarray(ob.center, float)
+    v = p - c
+    rho = float(np.hypot(*v))
+    if isinstance(ob, Ball):
+        return max(rho - ob.radius, 0.0)
+    ang = np.mod(np.arctan2(v[1], v[0]) - ob.start, 2 * np.pi)
+    span = ob.end - ob.start
+    if ang <= span and rho <= ob.radius:
+        return 0.0
+    cands = []
+    if ang <= span:
+        cands.append(rho - ob.radius)
+    for edge_angle in (ob.start, ob.end):
+        e = c + ob.radius * np.array([np.cos(edge_angle), np.sin(edge_angle)])
+        d = e - c
+        t = np.clip(np.dot(p - c, d) / np.dot(d, d), 0.0, 1.0)
+        cands.append(float(np.hypot(*(p - c - t * d))))
+    return min(cands)
+
+
+def dense_segment_distance(ob, a, b, n=400) -> float:
+    lam = np.linspace(0.0, 1.0, n)
+    return min(point_distance(ob, (1 - s) * a + s * b) for s in lam)
+
+
+def sample_obstacle(ob, n=4000, rng=None) -> np.ndarray:
+    rng = rng or np.random.default_rng(0)
+    span = 2 * np.pi if isinstance(ob, Ball) else ob.end - ob.start
+    start = 0.0 if isinstance(ob, Ball) else ob.start
+    ang = start + span * np.concatenate([rng.random(n), np.linspace(0, 1, 200)])
+    rad = ob.radius * np.concatenate([np.sqrt(rng.random(n)), np.ones(200)])
+    return np.asarray(ob.center) + np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
+
+
+# -- geometry -------------------------------------------------------------------------------
+
+
+def test_separating_half_plane_is_valid_and_tight_for_points_and_segments():
+    rng = np.random.default_rng(1)
+    obstacles = [SEMI, DISC]
+    shapes = Shapes.from_obstacles(obstacles)
+    a = np.column_stack([rng.uniform(55, 110, 60), rng.uniform(0, 60, 60)])
+    b = a + rng.normal(scale=4.0, size=a.shape)
+    b[:10] = a[:10]  # some points
+    normal, offset, gap = separation(shapes, a, b)
+    for j, ob in enumerate(obstacles):
+        q = sample_obstacle(ob)
+        # valid: the whole obstacle lies in n.q <= offset
+        assert np.all(q @ normal[j].T <= offset[j] + 1e-9)
+        for m in range(len(a)):
+            true = dense_segment_distance(ob, a[m], b[m], n=200)
+            if true > 0.05:
+                # tight: the gap of the best half-plane is the segment-obstacle distance
+                assert gap[j, m] == pytest.approx(true, abs=2e-2)
+            # the segment lies in the half-plane shifted by the gap
+            assert min(normal[j, m] @ a[m], normal[j, m] @ b[m]) - offset[j, m] == pytest.approx(
+                gap[j, m]
+            )
+
+
+def test_segment_half_plane_catches_a_segment_whose_ends_are_clear():
+    shapes = Shapes.from_obstacles([DISC])
+    a, b = np.array([[60.0, 13.3]]), np.array([[90.0, 13.3]])  # ends far, middle through it
+    _, _, g_ends = separation(shapes, np.vstack([a, b]))
+    _, _, g_seg = separation(shapes, a, b)
+    assert np.all(g_ends > 9) and g_seg[0, 0] == pytest.approx(-DISC.radius, abs=1e-4)
+
+
+# -- constraints on a hand-built scene ------------------------------------------------------
+
+
+def check_plan(mpc: MPCPlanner, human: np.ndarray, obstacles, u_hist) -> None:
+    s = mpc._sqp.s
+    X = mpc.last_plan
+    assert X is not None
+    n = len(X) - 1
+    assert np.all(X[1:, 3] >= -1e-9)
+    for i in range(2, n + 1):
+        assert np.linalg.norm(X[i, :2] - human[i]) >= s.safety - TOL
+        for ob in obstacles:
+            assert point_distance(ob, X[i, :2]) >= s.margin - TOL
+    for i in range(1, n):
+        for ob in obstacles:
+            assert dense_segment_distance(ob, X[i, :2], X[i + 1, :2]) >= s.margin - TOL
+    u = np.array(u_hist)
+    assert np.all(u[:, 0] >= s.accel[0] - 1e-9) and np.all(u[:, 0] <= s.accel[1] + 1e-9)
+    assert np.all(np.abs(u[:, 1]) <= s.turn_rate[1] + 1e-9)
+
+
+@pytest.mark.parametrize("objective", ["2014", "2015"])
+def test_mpc_keeps_every_constraint_near_semicircle_and_circle(objective):
+    world = make_world(SEMI, DISC)
+    mpc = planner(world, objective=objective)
+    robot = np.array([70.0, 5.0, 0.3, 1.2])
+    h, hv = np.array([74.0, 6.0]), np.array([1.5, 0.6])  # walks between the obstacles
+    u_hist = []
+    for k in range(14):
+        t = 0.5 * k
+        pred = straight_prediction(t, h, hv)
+        act = mpc.plan(t, robot, pred, estimate(t, h, hv))
+        assert act.info["fallback"] == 0.0
+        u_hist.append(act.u)
+        human = np.vstack([h, pred.mean])
+        check_plan(mpc, human, [SEMI, DISC], u_hist)
+        robot = rollout(robot, act.u[None], 0.5)[1]
+        h = h + 0.5 * hv
+
+
+# -- against an independent nonlinear solve (CasADi + IPOPT) --------------------------------
+
+
+@pytest.mark.parametrize("objective", ["2014", "2015"])
+def test_mpc_matches_ipopt_within_three_percent(objective):
+    pytest.importorskip("casadi")
+    from hristudy.plugins.mpc.reference import IpoptReference
+
+    world = make_world(SEMI, DISC)
+    mpc = planner(world, objective=objective)
+    ref = IpoptReference(mpc._sqp.s, mpc._shapes)
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    robots = [[66.0, 8.0, 0.0, 1.0], [68.0, 6.0, 0.3, 1.5], [72.0, 5.0, 0.5, 1.5]]
+    for robot in robots:
+        prob = mpc.problem(0.0, np.array(robot), straight_prediction(0.0, h, hv), None)
+        mpc._previous = None
+        act = mpc.solve(0.0, prob)
+        _, ref_cost, ok = ref.solve(prob, np.zeros((5, 2)))
+        assert ok and act.info["horizon"] == 5
+        assert act.info["cost"] <= ref_cost * 1.03 + 1e-6
+
+
+# -- infeasibility: shrinking horizon and fallback ------------------------------------------
+
+
+def test_horizon_shrinks_when_the_full_horizon_is_infeasible():
+    world = make_world(Ball(np.array([10.0, 0.0]), 1.0))
+    mpc = planner(world)
+    robot = np.array([0.0, 0.0, 0.0, 8.0])  # too fast to stop or turn before the margin
+    pred = straight_prediction(0.0, np.array([0.0, 30.0]), np.zeros(2))
+    act = mpc.plan(0.0, robot, pred, None)
+    assert act.info["infeasible"] == 1.0 and act.info["fallback"] == 0.0
+    assert 1 <= act.info["horizon"] < 5
+
+
+@pytest.mark.parametrize("mode", ["brake", "brake_turn"])
+def test_fallback_brakes_when_every_horizon_is_infeasible(mode):
+    world = make_world(Ball(np.array([10.0, 0.5]), 1.0))
+    mpc = planner(world, fallback=mode)
+    robot = np.array([6.0, 0.0, 0.0, 4.0])  # stage 1 (fixed) is already inside the margin
+    pred = straight_prediction(0.0, np.array([0.0, 30.0]), np.zeros(2))
+    act = mpc.plan(0.0, robot, pred, None)
+    assert act.info["fallback"] == 1.0 and act.info["infeasible"] == 1.0
+    assert act.info["horizon"] == 0.0
+    assert act.u[0] == pytest.approx(-3.0)
+    if mode == "brake":
+        assert act.u[1] == 0.0
+    else:
+        assert act.u[1] == pytest.approx(-np.pi / 6)  # obstacle to the left: turn right
+
+
+# -- warm start, solvers, parameters, pickling -----------------------------------------------
+
+
+def closed_loop_iters(**params) -> float:
+    mpc = planner(make_world(SEMI, DISC), **params)
+    robot = np.array([66.0, 8.0, 0.0, 1.0])
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    total = 0.0
+    for k in range(12):
+        act = mpc.plan(0.5 * k, robot, straight_prediction(0.5 * k, h, hv), None)
+        total += act.info["sqp_iters"]
+        robot = rollout(robot, act.u[None], 0.5)[1]
+        h = h + 0.5 * hv
+    return total
+
+
+def test_warm_start_reduces_iterations():
+    assert closed_loop_iters(warm_start=True) < closed_loop_iters(warm_start=False)
+
+
+def test_qpsolvers_path_gives_the_direct_osqp_answer():
+    world = make_world(SEMI, DISC)
+    direct = planner(world)
+    routed = MPCPlanner()
+    routed._via_qpsolvers = True
+    routed.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    robot = np.array([68.0, 6.0, 0.3, 1.5])
+    a = direct.plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+    b = routed.plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+    assert direct._sqp.qp.direct and not routed._sqp.qp.direct
+    np.testing.assert_allclose(a.u, b.u, atol=2e-3)
+    assert a.info["cost"] == pytest.approx(b.info["cost"], rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("params", "name"),
+    [
+        ({"horizon": 0}, "horizon"),
+        ({"dt": 0.0}, "dt"),
+        ({"safety_distance": -1.0}, "safety_distance"),
+        ({"accel_max": -1.0}, "accel_max"),
+        ({"solver": "no-such-solver"}, "solver"),
+        ({"objective": "2016"}, "objective"),
+        ({"comfort_min": 4.0, "comfort_max": 3.0}, "comfort_min"),
+        ({"horizn": 5}, "horizn"),
+    ],
+)
+def test_invalid_parameters_are_rejected_by_name(params, name):
+    with pytest.raises(ParameterError, match=name):
+        MPCPlanner.validate_params(params)
+
+
+def test_world_limits_override_and_presets_apply():
+    world = make_world(DISC, accel_bounds=(-2.0, 0.5), turn_rate_bounds=(-0.3, 0.3))
+    s = planner(world, objective="2015")._sqp.s
+    assert s.accel == (-2.0, 0.5) and s.turn_rate == (-0.3, 0.3)
+    assert (s.safety, s.margin, s.w_speed, s.comfort) == (1.0, 1.0, 2.0, "soft")
+    s = planner(make_world(DISC, robot_radius=1.5, human_radius=1.0))._sqp.s
+    assert s.safety == 2.5 and s.margin == 2.0
+
+
+def test_picklable_and_inputs_untouched():
+    mpc = planner(make_world(SEMI, DISC))
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    robot = np.array([66.0, 8.0, 0.0, 1.0])
+    pred = straight_prediction(0.0, h, hv)
+    robot_copy, mean_copy = robot.copy(), pred.mean.copy()
+    first = mpc.plan(0.0, robot, pred, estimate(0.0, h, hv))
+    np.testing.assert_array_equal(robot, robot_copy)
+    np.testing.assert_array_equal(pred.mean, mean_copy)
+    clone = pickle.loads(pickle.dumps(mpc))
+    nxt = straight_prediction(0.5, h + 0.5 * hv, hv)
+    r1 = rollout(robot, first.u[None], 0.5)[1]
+    np.testing.assert_allclose(mpc.plan(0.5, r1, nxt, None).u, clone.plan(0.5, r1, nxt, None).u)
+
+
+# -- closed loop ------------------------------------------------------------------------------
+
+
+def scripted_human(t: np.ndarray) -> np.ndarray:
+    """Walks +x at 1.5 m/s along y = 10 past the disc, then turns left (north) at x = 40."""
+    t = np.asarray(t, float)
+    x = np.minimum(10.0 + 1.5 * t, 40.0)
+    y = 10.0 + np.maximum(1.5 * t - 30.0, 0.0)
+    return np.stack([x, y], axis=-1)
+
+
+def test_closed_loop_never_violates_safety_or_obstacle():
+    disc = Ball(np.array([30.0, 6.0]), 1.5)  # beside the human's path, in the robot's way
+    world = make_world(disc)
+    mpc = planner(world)
+    s = mpc._sqp.s
+    robot = np.array([6.0, 7.0, 0.0, 1.0])
+    dt = 0.5
+    infos = []
+    for k in range(60):
+        t = k * dt
+        mean = scripted_human(t + dt * np.arange(1, 6))  # oracle prediction
+        act = mpc.plan(t, robot, Prediction(t, dt, mean=mean), None)
+        infos.append(act.info)
+        nxt = rollout(robot, act.u[None], dt)[1]
+        # eq. (5): the robot moves straight between control steps; check the whole segment
+        for lam in np.linspace(0.0, 1.0, 21):
+            assert point_distance(disc, (1 - lam) * robot[:2] + lam * nxt[:2]) >= s.margin - TOL
+        robot = nxt
+        assert np.linalg.norm(robot[:2] - scripted_human(t + dt)) >= s.safety - TOL
+    assert sum(i["fallback"] for i in infos) == 0
+    # it accompanies: ends near the human
+    assert np.linalg.norm(robot[:2] - scripted_human(60 * dt)) < 4.0
