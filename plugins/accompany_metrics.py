@@ -198,13 +198,6 @@ class EstimationError(Metric):
 
 
 class PredictionParams(_Warmup):
-    step: float = param(
-        0.5,
-        gt=0,
-        le=60.0,
-        doc="Horizon step (s) when the record does not carry the predictions' dt "
-        "(REFERENCE A: 0.5 s).",
-    )
     steps: int = param(5, ge=1, le=100, doc="Number of per-step columns pred_error_stepK.")
 
 
@@ -236,9 +229,7 @@ class PredictionError(Metric):
         if pm is None or len(record.pred_t) == 0 or len(t) < 2:
             return None
         P, H = pm.shape[:2]
-        step = getattr(record, "pred_dt", None)
-        step = np.broadcast_to(np.asarray(self.params.step if step is None else step), (P,))
-        times = record.pred_t[:, None] + (np.arange(H) + 1)[None, :] * step[:, None]
+        times = record.pred_t[:, None] + (np.arange(H) + 1)[None, :] * record.pred_dt[:, None]
         inside = times <= t[-1] + 1e-9
         truth = np.stack(
             [np.interp(times.ravel(), t, record.human[:, c]).reshape(P, H) for c in (0, 1)],

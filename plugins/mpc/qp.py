@@ -134,7 +134,7 @@ class QPSolver:
             self._osqp.update(q=q, l=l, u=u, Px=self.P.data, Ax=self.A.data)
         if x0 is not None:
             self._osqp.warm_start(x=x0, y=y0)
-        res = self._osqp.solve()
+        res = self._osqp.solve(raise_error=False)
         status = res.info.status_val
         S = osqp.SolverStatus
         if status in (S.OSQP_SOLVED, S.OSQP_SOLVED_INACCURATE):

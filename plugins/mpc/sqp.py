@@ -128,10 +128,7 @@ class UnicycleSQP:
         nv += N if s.comfort == "soft" else 0
         self.nv = nv
 
-        def xi(i: int, c: int) -> int:  # state c of stage i (1..N)
-            return self.ix + 4 * (i - 1) + c
-
-        self._xi = xi
+        xi = self._xi
         P = Pattern(nv, nv)
         self.P_slots = np.array([P.add(j, j) for j in range(nv)])  # diagonal cost
         self._P = P
@@ -207,6 +204,10 @@ class UnicycleSQP:
         self._A = A
         self._entries = np.array(rows)
         self._consts = self._constant_values()
+
+    def _xi(self, i: int, c: int) -> int:
+        """Column of state component ``c`` (x, y, theta, v) of stage ``i`` (1..N)."""
+        return self.ix + 4 * (i - 1) + c
 
     def _constant_values(self) -> np.ndarray:
         """A's values that never change: dynamics identities, bounds, slack coefficients."""

@@ -31,6 +31,7 @@ def make_record(
     labels=("x", "vx", "y", "vy"),
     pred_t=None,
     pred_mean=None,
+    pred_dt=0.5,
     robot_type="unicycle",
 ):
     t = np.asarray(t, float)
@@ -56,6 +57,7 @@ def make_record(
         action=np.zeros((0, 2)),
         action_info={},
         pred_t=np.zeros(0) if pred_t is None else np.asarray(pred_t, float),
+        pred_dt=np.full(0 if pred_t is None else len(pred_t), pred_dt),
         pred_mean=None if pred_mean is None else np.asarray(pred_mean, float),
         pred_cov=None,
         goal_probs=None,
@@ -165,13 +167,14 @@ def test_prediction_error_known_answer():
     assert np.isnan(s[90]) and np.isnan(s[5])
 
 
-def test_prediction_error_step_parameter_and_missing():
+def test_prediction_error_uses_each_predictions_step_and_handles_missing():
     t, h, r, _ = walking()
     pred_t, mean = _predictions(t, lambda pt: np.zeros((len(pt), 3)))
     rec = make_record(t, h, r, pred_t=pred_t, pred_mean=mean)
     assert am.PredictionError().compute(rec)["pred_error_mean"] == pytest.approx(0.0, abs=1e-12)
-    # read with a 1 s step the same predictions are 0.5, 1.0, 1.5 m behind
-    out = am.PredictionError(step=1.0, steps=3).compute(rec)
+    # made with a 1 s step the same predictions are 0.5, 1.0, 1.5 m behind
+    rec = make_record(t, h, r, pred_t=pred_t, pred_mean=mean, pred_dt=1.0)
+    out = am.PredictionError(steps=3).compute(rec)
     assert out["pred_error_step2"] == pytest.approx(1.0)
     assert "pred_error_step4" not in out
     none = am.PredictionError().compute(make_record(t, h, r))

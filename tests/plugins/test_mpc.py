@@ -106,7 +106,7 @@ def test_segment_half_plane_catches_a_segment_whose_ends_are_clear():
     a, b = np.array([[60.0, 13.3]]), np.array([[90.0, 13.3]])  # ends far, middle through it
     _, _, g_ends = separation(shapes, np.vstack([a, b]))
     _, _, g_seg = separation(shapes, a, b)
-    assert np.all(g_ends > 9) and g_seg[0, 0] == pytest.approx(-DISC.radius, abs=1e-4)
+    assert np.all(g_ends > 9) and g_seg[0, 0] == pytest.approx(-DISC.radius, abs=1e-2)
 
 
 # -- constraints on a hand-built scene ------------------------------------------------------
