@@ -76,6 +76,7 @@ def _parser(plugins: Plugins) -> argparse.ArgumentParser:
     validate.set_defaults(func=_cmd_validate)
 
     show = sub.add_parser("plugins", help="installed plugins, components and parameters")
+    show.add_argument("component", nargs="?", help="show only this component")
     show.add_argument("--json", action="store_true", help="machine-readable output")
     show.set_defaults(func=_cmd_plugins)
 
@@ -231,6 +232,7 @@ def _cmd_plugins(args: argparse.Namespace, plugins: Plugins, argv: list[str]) ->
                 }
                 for kind in kinds
                 for name, cls in registry.items(kind)
+                if not args.component or name == args.component
             ],
         }
         sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
@@ -238,23 +240,25 @@ def _cmd_plugins(args: argparse.Namespace, plugins: Plugins, argv: list[str]) ->
     console = Console()
     console.print("[bold]plugins:[/] " + ", ".join(plugins.plugin_names()), highlight=False)
     for kind in kinds:
-        table = Table(title=f"{kind}s", title_justify="left", show_lines=False)
-        for column in ("name", "plugin", "parameter", "default", "bounds", "doc"):
-            table.add_column(column, overflow="fold")
         for name, cls in registry.items(kind):
-            rows = param_table(cls.Params) or [{"name": "", "default": "", "bounds": {}, "doc": ""}]
-            for i, row in enumerate(rows):
+            if args.component and name != args.component:
+                continue
+            doc = (cls.__doc__ or "").strip().splitlines()
+            title = f"[bold]{kind} {name}[/] ({registry.origin(kind, name)})"
+            table = Table(title=title + (f": {doc[0]}" if doc else ""), title_justify="left")
+            for column in ("parameter", "type", "default", "bounds", "doc"):
+                table.add_column(column, overflow="fold")
+            for row in param_table(cls.Params):
                 bounds = ", ".join(f"{k} {v:g}" for k, v in row["bounds"].items())
                 table.add_row(
-                    name if i == 0 else "",
-                    registry.origin(kind, name) if i == 0 else "",
-                    row["name"],
-                    repr(row["default"]) if row["name"] else "",
-                    bounds,
-                    row["doc"],
+                    row["name"], row["type"], _short(repr(row["default"])), bounds, row["doc"]
                 )
-        console.print(table)
+            console.print(table)
     return OK
+
+
+def _short(text: str, width: int = 32) -> str:
+    return text if len(text) <= width else text[: width - 1] + "…"
 
 
 def _stamp() -> str:

@@ -14,7 +14,8 @@ Unknown keys are errors. :func:`format_validation_error` turns pydantic's errors
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Any, ClassVar, Self, get_args, get_origin
+from types import UnionType
+from typing import Annotated, Any, ClassVar, Literal, Self, Union, get_args, get_origin
 
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -131,8 +132,19 @@ def param_table(schema: type[BaseModel]) -> list[dict[str, Any]]:
 
 
 def _type_name(annotation: Any) -> str:
-    if isinstance(annotation, type):
+    """A readable name: ``list[list[float]]``, not pydantic's ``Annotated[...]`` wrappers."""
+    if get_origin(annotation) is Annotated:
+        return _type_name(get_args(annotation)[0])
+    if isinstance(annotation, type) and not get_args(annotation):
         return annotation.__name__
+    origin, args = get_origin(annotation), get_args(annotation)
+    if origin is Literal:
+        return " | ".join(repr(a) for a in args)
+    if origin in (Union, UnionType):
+        return " | ".join(_type_name(a) for a in args)
+    if origin is not None and args:
+        name = getattr(origin, "__name__", str(origin))
+        return f"{name}[{', '.join(_type_name(a) for a in args)}]"
     return str(annotation).replace("typing.", "")
 
 

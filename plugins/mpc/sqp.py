@@ -288,21 +288,30 @@ class UnicycleSQP:
             return SQPResult(False, U, X, iters, cost, "QP infeasible")
         if status != "solved":
             return SQPResult(False, U, X, iters, cost, "QP solver failed")
-        worst = self.violation(prob, n, X)
+        # the last rows are valid half-planes wherever they were linearised: if the final
+        # roll-out keeps them it is feasible; otherwise measure the true distances
+        worst = self._row_violation(U, X, lo, up, np.max) if iters else np.inf
+        if worst > s.check_tol:
+            worst = self.violation(prob, n, X)
         if worst > s.check_tol:
             return SQPResult(False, U, X, iters, cost, f"constraint violated by {worst:.3g}")
         return SQPResult(True, U, X, iters, cost)
 
     def _merit(self, prob, n, U, X, lo, up) -> float:
         """Cost plus penalty times the violation of the current distance rows by a roll-out."""
+        viol = self._row_violation(U, X, lo, up, np.sum)
+        return self.cost(prob, n, U, X) + _PENALTY * viol
+
+    def _row_violation(self, U, X, lo, up, reduce) -> float:
+        """Violation of the distance rows (as last built) by the roll-out ``X``."""
         N = self.s.horizon
         x = np.zeros(self.nv)
         x[: 2 * N] = U.ravel()
         x[self.ix : self.ix + 4 * N] = X[1:].ravel()
-        Ax = self.qp.A @ x
         rows = self._check_rows
-        viol = np.sum(np.maximum(lo[rows] - Ax[rows], 0.0) + np.maximum(Ax[rows] - up[rows], 0.0))
-        return self.cost(prob, n, U, X) + _PENALTY * float(viol)
+        Ax = (self.qp.A @ x)[rows]
+        v = np.maximum(lo[rows] - Ax, 0.0) + np.maximum(Ax - up[rows], 0.0)
+        return float(reduce(v)) if len(v) else 0.0
 
     def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""

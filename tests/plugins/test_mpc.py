@@ -220,6 +220,7 @@ def test_warm_start_reduces_iterations():
     assert closed_loop_iters(warm_start=True) < closed_loop_iters(warm_start=False)
 
 
+@pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
 def test_qpsolvers_path_gives_the_direct_osqp_answer():
     world = make_world(SEMI, DISC)
     direct = planner(world)

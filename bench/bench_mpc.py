@@ -1,0 +1,92 @@
+"""Benchmark: the ``mpc`` planner's SQP (OSQP) beside CasADi + IPOPT on the same problems.
+
+A closed loop on the paper's field (REFERENCE A obstacles): a scripted human walks from
+(10, 3.33) towards the first destinations past the small circle; the robot runs ``mpc``.
+At every control step the *same* problem (eq. 6) is also solved by IPOPT (CasADi Opti, built
+once, parameters updated, warm-started from its shifted previous solution). Prints time per
+step of each, the speed ratio (goal: SQP >= 3x faster) and the cost difference (goal: within
+3 %).
+
+Run: ``.venv/bin/python bench/bench_mpc.py [--steps 80] [--objective 2014]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from hristudy.core.types import Ball, Participant, Prediction, Sector, World
+from hristudy.plugins.mpc import MPCPlanner
+from hristudy.plugins.mpc.reference import IpoptReference
+from hristudy.plugins.mpc.scene import rollout
+
+OBSTACLES = (
+    Sector(np.array([100.0, 33.0]), 20.0, np.pi / 2, 3 * np.pi / 2),
+    Sector(np.array([65.0, 100.0]), 20.0, np.pi, 2 * np.pi),
+    Sector(np.array([0.0, 65.0]), 20.0, -np.pi / 2, np.pi / 2),
+    Ball(np.array([73.3, 13.3]), 3.33),
+)
+WAYPOINTS = np.array([[10.0, 3.33], [30.0, 20.0], [60.0, 8.0], [76.7, 4.0], [85.0, 15.0]])
+
+
+def human_at(t: np.ndarray, speed: float = 1.5) -> np.ndarray:
+    """Position along the polyline ``WAYPOINTS`` at constant speed."""
+    seg = np.diff(WAYPOINTS, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    s = np.clip(np.asarray(t) * speed, 0.0, cum[-1])
+    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    return WAYPOINTS[i] + ((s - cum[i]) / length[i])[..., None] * seg[i]
+
+
+def run(steps: int, objective: str) -> None:
+    world = World("unicycle", 0.05, np.array([[0, 100], [0, 100]]), obstacles=OBSTACLES)
+    mpc = MPCPlanner(objective=objective)
+    mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    ref = IpoptReference(mpc.settings(), mpc._shapes)
+    dt, N = mpc.params.dt, mpc.params.horizon
+    robot = np.array([6.67, 3.33, 0.0, 1.0])
+    t_sqp, t_ipopt, rel, iters, skipped = [], [], [], [], 0
+    U_ref = np.zeros((N, 2))
+    for k in range(steps):
+        t = k * dt
+        pred = Prediction(t, dt, mean=human_at(t + dt * np.arange(1, N + 1)))
+        prob = mpc.problem(t, robot, pred, None)
+        t0 = time.perf_counter()
+        act = mpc.solve(t, prob)
+        t_sqp.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        U_ref, ref_cost, ok = ref.solve(prob, np.vstack([U_ref[1:], U_ref[-1:]]))
+        t_ipopt.append(time.perf_counter() - t0)
+        if ok and act.info["horizon"] == N:
+            rel.append((act.info["cost"] - ref_cost) / max(abs(ref_cost), 1.0))
+            iters.append(act.info["sqp_iters"])
+        else:
+            skipped += 1
+            U_ref = np.zeros((N, 2))
+        robot = rollout(robot, act.u[None], dt)[1]
+    ts, ti = np.array(t_sqp[1:]) * 1e3, np.array(t_ipopt[1:]) * 1e3  # drop the set-up step
+    rel = np.array(rel) * 100
+    print(f"objective {objective}, {steps} control steps, horizon {N}, dt {dt} s")
+    print(f"  SQP/OSQP : mean {ts.mean():7.2f} ms  median {np.median(ts):7.2f} ms  "
+          f"max {ts.max():7.2f} ms  (SQP iterations mean {np.mean(iters):.1f})")  # fmt: skip
+    print(f"  IPOPT    : mean {ti.mean():7.2f} ms  median {np.median(ti):7.2f} ms  "
+          f"max {ti.max():7.2f} ms")  # fmt: skip
+    print(f"  ratio IPOPT/SQP (mean time): {ti.mean() / ts.mean():.2f}x  (goal >= 3x)")
+    print(f"  cost SQP vs IPOPT: mean {rel.mean():+.3f} %  max {rel.max():+.3f} %  "
+          f"min {rel.min():+.3f} %  (goal within 3 %; relative to max(J_ipopt, 1); {skipped} steps not compared)")  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=80)
+    ap.add_argument("--objective", choices=["2014", "2015", "both"], default="both")
+    args = ap.parse_args()
+    for obj in ("2014", "2015") if args.objective == "both" else (args.objective,):
+        run(args.steps, obj)
+
+
+if __name__ == "__main__":
+    main()

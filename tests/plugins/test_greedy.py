@@ -1,0 +1,98 @@
+"""Tests of the ``greedy`` reactive baseline (paper Sec. IV-B.3)."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from hristudy.core.params import ParameterError
+from hristudy.core.types import Ball, Participant, Prediction, World
+from hristudy.plugins.mpc import GreedyPlanner
+
+
+def make(*obstacles, **params) -> GreedyPlanner:
+    world = World("unicycle", 0.05, np.array([[0.0, 100.0], [0.0, 100.0]]), (), obstacles)
+    g = GreedyPlanner(**params)
+    g.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    return g
+
+
+def walking(pos, vel, dt=0.5, horizon=5) -> Prediction:
+    pos, vel = np.asarray(pos, float), np.asarray(vel, float)
+    return Prediction(0.0, dt, mean=np.array([pos + vel * dt * (k + 1) for k in range(horizon)]))
+
+
+def test_speeds_up_to_match_a_human_walking_away_ahead():
+    u = make().plan(0.0, np.array([0.0, 0.0, 0.0, 1.0]), walking([6.0, 0.0], [1.5, 0.0]), None).u
+    assert u[0] == pytest.approx(1.0)  # (1.5 - 1.0) / 0.5 = 1.0 = a_max
+    assert u[1] == pytest.approx(0.0)
+
+
+def test_matches_the_human_speed_at_the_comfort_distance():
+    u = make().plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([3.15, 0.0], [1.5, 0.0]), None).u
+    assert u == pytest.approx([0.0, 0.0], abs=1e-9)  # one step on: 0.75 ahead, d = d_c = 2.4
+
+
+def test_turns_towards_the_human_at_the_bounded_rate():
+    g = make()
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.0]), walking([0.0, 8.0], [0.0, 1.0]), None).u
+    assert u[1] == pytest.approx(np.pi / 6)
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.0]), walking([0.0, -8.0], [0.0, -1.0]), None).u
+    assert u[1] == pytest.approx(-np.pi / 6)
+
+
+def test_stops_inside_the_safety_distance_and_never_reverses():
+    g = make()
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.0]), walking([1.5, 0.0], [0.0, 0.0]), None).u
+    assert u[0] == pytest.approx(-2.0)  # brake to v = 0 in one step (a >= -3 allows it)
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 0.0]), walking([1.0, 0.0], [0.0, 0.0]), None).u
+    assert u[0] == pytest.approx(0.0)
+
+
+def test_slows_down_between_safety_and_comfort_distance():
+    g = make()
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([0.75 + 2.2, 0.0], [0.0, 0.0]), None).u
+    # the human stands still: desired speed 0 regardless of the band; with a walking human
+    # the desired speed is v_h (d - d_s) / (d_c - d_s)
+    assert u[0] == pytest.approx(-3.0)
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([2.2, 0.0], [1.5, 0.0]), None).u
+    d = 2.2 + 0.75 - 0.75  # human one step ahead at 2.95, robot at 0.75
+    assert u[0] == pytest.approx((1.5 * (d - 2.0) / 0.4 - 1.5) / 0.5)
+
+
+def test_obstacle_guard_turns_away_from_a_disc_ahead():
+    g = make(Ball(np.array([4.0, 0.3]), 1.0))
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 2.0]), walking([12.0, 0.0], [1.5, 0.0]), None)
+    assert u.info["guard"] == 1.0 and u.u[1] < 0  # disc slightly left: turn right
+    free = make(Ball(np.array([4.0, 0.3]), 1.0), avoid_obstacles=False)
+    assert free.plan(0.0, np.array([0.0, 0.0, 0.0, 2.0]), walking([12.0, 0.0], [1.5, 0]), None).u[
+        1
+    ] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_world_limits_are_used():
+    world = World(
+        "unicycle", 0.05, np.zeros((2, 2)), info={"accel_bounds": (-1, 0.5), "turn_rate_bounds": (-0.2, 0.2)}
+    )
+    g = GreedyPlanner()
+    g.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.0]), walking([0.0, 8.0], [1.5, 0.0]), None).u
+    assert u[0] == pytest.approx(0.5) and u[1] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize(
+    ("params", "name"),
+    [({"dt": 0}, "dt"), ({"turn_rate_max": 0}, "turn_rate_max"), ({"catchup": 1}, "catchup")],
+)
+def test_invalid_parameters_are_rejected_by_name(params, name):
+    with pytest.raises(ParameterError, match=name):
+        GreedyPlanner.validate_params(params)
+
+
+def test_picklable():
+    g = make(Ball(np.array([4.0, 0.3]), 1.0))
+    clone = pickle.loads(pickle.dumps(g))
+    args = (0.0, np.array([0.0, 0.0, 0.0, 2.0]), walking([12.0, 0.0], [1.5, 0.0]), None)
+    np.testing.assert_array_equal(g.plan(*args).u, clone.plan(*args).u)
