@@ -76,7 +76,8 @@ def run(steps: int, objective: str) -> None:
           f"max {ti.max():7.2f} ms")  # fmt: skip
     print(f"  ratio IPOPT/SQP (mean time): {ti.mean() / ts.mean():.2f}x  (goal >= 3x)")
     print(f"  cost SQP vs IPOPT: mean {rel.mean():+.3f} %  max {rel.max():+.3f} %  "
-          f"min {rel.min():+.3f} %  (goal within 3 %; relative to max(J_ipopt, 1); {skipped} steps not compared)")  # fmt: skip
+          f"min {rel.min():+.3f} %  (goal within 3 %; relative to max(J_ipopt, 1); "
+          f"{skipped} steps not compared)")  # fmt: skip
 
 
 def main() -> None:

@@ -6,6 +6,7 @@ Exit status: 0 all well, 1 some sessions failed, 2 bad input (nothing is run or 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 from collections.abc import Sequence
@@ -13,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from . import __version__
@@ -37,7 +39,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plugins = load_plugins()
     except RegistryError as exc:
-        err.print(f"[red]error:[/] {exc}", highlight=False)
+        err.print("[red]error:[/] " + escape(str(exc)), highlight=False)
         return BAD_INPUT
     parser = _parser(plugins)
     try:
@@ -47,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args, plugins, argv))
     except (StudyError, UsageError, RegistryError, FileExistsError) as exc:
-        err.print(f"[red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        err.print("[red]error:[/] " + escape(str(exc)), highlight=False, soft_wrap=True)
         return BAD_INPUT
 
 
@@ -100,10 +102,9 @@ def _load(path: Path, plugins: Plugins, overrides: dict[str, Any] | None = None)
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise UsageError(f"{path}: cannot read study file: {exc.strerror}") from None
-    extra = _declared_plugins(text)
-    if extra:
-        plugins = load_plugins(extra=extra)
-    return resolve_study(text, source=path, plugins=plugins, overrides=overrides)
+    # A study naming extra plugin modules gets its own plugin manager (errors with the line).
+    own = None if _declared_plugins(text) else plugins
+    return resolve_study(text, source=path, plugins=own, overrides=overrides)
 
 
 def _declared_plugins(text: str) -> list[str]:
@@ -144,6 +145,8 @@ def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int
         raise UsageError(f"--workers: must be >= 1, got {args.workers}")
     if args.scheduler and args.executor != "dask":
         raise UsageError("--scheduler needs --executor dask")
+    if args.executor == "dask" and importlib.util.find_spec("distributed") is None:
+        raise UsageError("--executor dask needs the 'dask' extra: pip install 'hristudy[dask]'")
     if args.resume and args.out is None:
         raise UsageError("--resume needs --out RUN (the run folder to finish)")
     plan = _load(args.study, plugins, overrides)
@@ -158,7 +161,7 @@ def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int
         console=None if args.no_progress else Console(stderr=True),
         argv=["hristudy", *argv],
     )
-    view = RunView(plan, outcome.table, outcome.failures, outcome.folder)
+    view = RunView(plan, outcome.table, outcome.failures, outcome.folder, outcome.problems)
     results = analyse(view)
     console.print(summary(view, results))
     if outcome.skipped:
@@ -169,7 +172,7 @@ def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int
     from .results import write_atomic
 
     write_atomic(outcome.folder.path / "summary.txt", console.export_text())
-    return FAILED if outcome.failures else OK
+    return _status(outcome.failures, outcome.problems)
 
 
 def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
@@ -182,14 +185,14 @@ def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> 
         raise UsageError(f"{args.run}: not a run folder (no resolved.json)")
     overrides = json.loads((folder.path / "resolved.json").read_text()).get("overrides", {})
     plan = _load(args.study or folder.path / "study.toml", plugins, overrides)
-    table, failures = episodes_table(plan, folder)
+    table, failures, problems = episodes_table(plan, folder)
     missing = sum(f["error"] == "not run" for f in failures)
     if missing == len(plan.sessions):
         raise UsageError(
             f"{args.run}: none of the study's sessions are stored there; a study given with "
             "--study may change only its analyses (and exclusions), not what was simulated"
         )
-    view = RunView(plan, table, failures, folder)
+    view = RunView(plan, table, failures, folder, problems)
     results = analyse(view)
     if args.format == "table":
         Console().print(summary(view, results))
@@ -203,58 +206,100 @@ def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> 
         sys.stdout.write(pd.DataFrame(to_records(results)).to_csv(index=False))
     if args.plots:
         _plots(results, view)
+    return _status(failures, problems)
+
+
+def _status(failures: list[dict], problems: list[str]) -> int:
+    """2 when the study asked for something the results lack, 1 when sessions failed."""
+    if problems:
+        Console(stderr=True).print("[red]error:[/] " + escape("\n".join(problems)))
+        return BAD_INPUT
     return FAILED if failures else OK
 
 
 def _plots(results: list[Any], view: Any) -> None:
     from .analysis.plots import plots
+    from .figures import draw_figures
 
-    paths = plots(results, view.table, view.folder.path / "plots", view.folder.load_series)
-    Console(stderr=True).print(f"{len(paths)} plots in {view.folder.path / 'plots'}")
+    out = view.folder.path / "plots"
+    load = view.folder.load_series
+    paths = plots(results, view.table, out, load)
+    paths += draw_figures(view.plan.file.plots, view.table, out, load)
+    Console(stderr=True).print(f"{len(paths)} plots in {out}", highlight=False)
 
 
 def _cmd_plugins(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:
     registry = plugins.registry
     kinds = ("simulator", "estimator", "predictor", "planner", "metric")
+    chosen = [
+        (kind, name, cls)
+        for kind in kinds
+        for name, cls in registry.items(kind)
+        if not args.component or name == args.component
+    ]
+    if args.component and not chosen:
+        from .suggest import did_you_mean
+
+        every = [name for kind in kinds for name in registry.names(kind)]
+        raise UsageError(f"no component {args.component!r}{did_you_mean(args.component, every)}")
     if args.json:
         data = {
             "plugins": plugins.plugin_names(),
             "distributions": plugins.distributions(),
-            "components": [
-                {
-                    "kind": kind,
-                    "name": name,
-                    "plugin": registry.origin(kind, name),
-                    "doc": (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else "",
-                    "provides": sorted(getattr(cls, "provides", ())),
-                    "requires": sorted(getattr(cls, "requires", ())),
-                    "params": param_table(cls.Params),
-                }
-                for kind in kinds
-                for name, cls in registry.items(kind)
-                if not args.component or name == args.component
-            ],
+            "components": [_describe(kind, name, cls, registry) for kind, name, cls in chosen],
         }
         sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
         return OK
     console = Console()
     console.print("[bold]plugins:[/] " + ", ".join(plugins.plugin_names()), highlight=False)
-    for kind in kinds:
-        for name, cls in registry.items(kind):
-            if args.component and name != args.component:
-                continue
-            doc = (cls.__doc__ or "").strip().splitlines()
-            title = f"[bold]{kind} {name}[/] ({registry.origin(kind, name)})"
-            table = Table(title=title + (f": {doc[0]}" if doc else ""), title_justify="left")
-            for column in ("parameter", "type", "default", "bounds", "doc"):
-                table.add_column(column, overflow="fold")
-            for row in param_table(cls.Params):
-                bounds = ", ".join(f"{k} {v:g}" for k, v in row["bounds"].items())
-                table.add_row(
-                    row["name"], row["type"], _short(repr(row["default"])), bounds, row["doc"]
-                )
-            console.print(table)
+    for kind, name, cls in chosen:
+        info = _describe(kind, name, cls, registry)
+        title = f"[bold]{kind} {name}[/] ({info['plugin']})" + (
+            f": {escape(info['doc'])}" if info["doc"] else ""
+        )
+        caps = [f"{k}: {', '.join(info[k])}" for k in ("provides", "requires") if info[k]]
+        table = Table(
+            title=title,
+            title_justify="left",
+            caption=" · ".join(caps) or None,
+            caption_justify="left",
+        )
+        for column in ("parameter", "type", "default", "bounds", "doc"):
+            table.add_column(column, overflow="fold")
+        for row in info["params"]:
+            bounds = ", ".join(f"{k} {v:g}" for k, v in row["bounds"].items())
+            table.add_row(
+                row["name"], row["type"], _short(repr(row["default"])), bounds, row["doc"]
+            )
+        console.print(table)
+        if info.get("traits"):
+            traits = Table(title=f"participant traits of {name}", title_justify="left")
+            for column in ("trait", "meaning", "default distribution", "source"):
+                traits.add_column(column, overflow="fold")
+            for trait, t in info["traits"].items():
+                dist = ", ".join(f"{k}={v}" for k, v in t["dist"].items())
+                traits.add_row(trait, t["doc"], dist, t["source"])
+            console.print(traits)
     return OK
+
+
+def _describe(kind: str, name: str, cls: type, registry: Any) -> dict[str, Any]:
+    doc = (cls.__doc__ or "").strip().splitlines()
+    out: dict[str, Any] = {
+        "kind": kind,
+        "name": name,
+        "plugin": registry.origin(kind, name),
+        "doc": doc[0] if doc else "",
+        "provides": sorted(getattr(cls, "provides", ())),
+        "requires": sorted(getattr(cls, "requires", ())),
+        "params": param_table(cls.Params),
+    }
+    if kind == "simulator":
+        out["traits"] = {
+            t: {"doc": v.doc, "dist": dict(v.dist), "source": v.source}
+            for t, v in cls.traits.items()
+        }
+    return out
 
 
 def _short(text: str, width: int = 32) -> str:

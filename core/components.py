@@ -185,8 +185,9 @@ class Planner(Component):
     ) -> Action:
         """Return the action at control time ``t``.
 
-        ``prediction`` and ``estimate`` are None only in conditions without a predictor or
-        estimator.
+        ``prediction`` is None only in conditions without a predictor. ``estimate`` is None
+        in conditions without an estimator, and (without a predictor) until the first
+        reading has been delivered.
         """
 
     def learn(self, outcome: TrialOutcome) -> None:
@@ -220,7 +221,7 @@ def unmet_requirements(chosen: Mapping[str, type[Component]]) -> list[str]:
             provider = chosen.get(provider_kind)
             if provider is None:
                 problems.append(
-                    f"{kind} {cls.name!r} needs {need!r} from a {provider_kind}, "
+                    f"{kind} {cls.name!r} needs {need!r} from the {provider_kind}, "
                     f"but the condition has no {provider_kind}"
                 )
             elif need not in provider.provides:

@@ -54,5 +54,7 @@ def hristudy_summary_sections(run: Any) -> list[Any] | None:
 def hristudy_cli_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add sub-commands: ``p = subparsers.add_parser(...); p.set_defaults(func=handler)``.
 
-    The handler gets the parsed ``argparse.Namespace`` and returns the exit status.
+    The handler is called as ``handler(args, plugins, argv)`` with the parsed
+    ``argparse.Namespace``, the run's :class:`~hristudy.core.registry.Plugins` and the raw
+    argument list, and returns the exit status.
     """

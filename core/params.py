@@ -63,6 +63,11 @@ def param(
         Bounds (numeric parameters must have at least one).
     """
     if isinstance(default, list):
+        if any(b is not None for b in (ge, gt, le, lt)):
+            raise TypeError(
+                "bounds apply to numbers; for a list parameter, annotate its items instead "
+                "(e.g. list[Annotated[float, Field(ge=0)]])"
+            )
         return Field(default_factory=lambda: list(default), description=doc)
     return Field(default, description=doc, ge=ge, gt=gt, le=le, lt=lt)
 

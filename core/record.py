@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .types import Action, Estimate, Participant, Prediction, Truth, World
+from .types import Action, Ball, Estimate, Participant, Polygon, Prediction, Sector, Truth, World
 
 __all__ = ["EpisodeRecord", "Recorder"]
 
@@ -111,6 +112,9 @@ class EpisodeRecord:
             "goal_probs": self.goal_probs,
         }
         out.update({k: v for k, v in optional.items() if v is not None})
+        out["world.bounds"] = np.asarray(self.world.bounds, dtype=float)
+        out["world.goals"] = np.asarray(self.world.goals, dtype=float)
+        out["world.obstacles"] = np.array(json.dumps([_shape(o) for o in self.world.obstacles]))
         out.update({f"extra.{k}": v for k, v in self.extra.items()})
         out.update({f"info.{k}": v for k, v in self.action_info.items()})
         out.update(self.series)
@@ -169,6 +173,25 @@ class Recorder:
             participant=participant,
             done=bool(truths and truths[-1].done),
         )
+
+
+def _shape(obstacle: Ball | Sector | Polygon) -> dict[str, Any]:
+    """An obstacle as a JSON-ready mapping (stored with the series, drawn by figures)."""
+    if isinstance(obstacle, Ball):
+        return {
+            "kind": "ball",
+            "center": list(map(float, obstacle.center)),
+            "radius": float(obstacle.radius),
+        }
+    if isinstance(obstacle, Sector):
+        return {
+            "kind": "sector",
+            "center": list(map(float, obstacle.center)),
+            "radius": float(obstacle.radius),
+            "start": float(obstacle.start),
+            "end": float(obstacle.end),
+        }
+    return {"kind": "polygon", "vertices": np.asarray(obstacle.vertices, float).tolist()}
 
 
 def _stack(items: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:

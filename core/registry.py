@@ -180,6 +180,7 @@ def _register_extra(pm: pluggy.PluginManager, plugin: str | Any) -> None:
             plugin = importlib.import_module(name)
         except ImportError as exc:
             raise RegistryError(f"plugin module {name!r} cannot be imported: {exc}") from exc
-        pm.register(plugin, name=name)
+        if not pm.is_registered(plugin):  # e.g. also loaded through its entry point
+            pm.register(plugin, name=name)
     elif not pm.is_registered(plugin):
         pm.register(plugin)

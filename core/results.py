@@ -38,6 +38,9 @@ from .study.resolve import SessionSpec, StudyPlan
 
 __all__ = ["RunFolder", "episodes_table"]
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 BASE_COLUMNS = ["participant", "condition", "order", "trial", "excluded", "series_file"]
 
 
@@ -46,6 +49,7 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are for sharing
         with os.fdopen(fd, mode) as handle:
             handle.write(data)
             handle.flush()
@@ -151,7 +155,7 @@ def resolved(plan: StudyPlan) -> dict[str, Any]:
     }
 
 
-def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[dict]]:
+def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[dict], list[str]]:
     """Assemble the tidy table from stored sessions, in the plan's session order.
 
     Returns
@@ -160,6 +164,8 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
         Base columns, then factor columns, then metric columns (sorted by name).
     failures : list of dict
         ``participant``, ``condition``, ``error``, ``traceback`` of failed or missing sessions.
+    problems : list of str
+        Exclusion rules that could not be applied (e.g. naming a metric the run lacks).
     """
     rows: list[dict[str, Any]] = []
     failures = []
@@ -195,20 +201,29 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
     table["condition"] = pd.Categorical(table["condition"], [c.name for c in plan.conditions])
     for factor, levels in plan.file.factors.items():
         table[factor] = pd.Categorical(table[factor], [*levels, ""])
-    apply_exclusions(plan, table)
-    return table, failures
+    problems = apply_exclusions(plan, table)
+    return table, failures, problems
 
 
-def apply_exclusions(plan: StudyPlan, table: pd.DataFrame) -> None:
-    """Fill the ``excluded`` column from the study's exclusion rules (first rule wins)."""
-    for rule in plan.file.participants.exclude:
+def apply_exclusions(plan: StudyPlan, table: pd.DataFrame) -> list[str]:
+    """Fill the ``excluded`` column from the study's exclusion rules (first rule wins).
+
+    Returns the rules that could not be applied, as messages naming the rule.
+    """
+    problems = []
+    metrics = list(table.columns[len(BASE_COLUMNS) + len(plan.factors) :])
+    for i, rule in enumerate(plan.file.participants.exclude):
         if rule.ids is not None:
             hit = set(rule.ids)
-        elif rule.metric not in table.columns:
-            raise KeyError(
-                f"participants.exclude: metric {rule.metric!r} is not a column of the results "
-                f"(columns: {', '.join(table.columns[len(BASE_COLUMNS) :])})"
+        elif rule.metric not in metrics:
+            from .suggest import did_you_mean
+
+            problems.append(
+                f"participants.exclude.{i}.metric: {rule.metric!r} is not a metric column of "
+                f"the results{did_you_mean(rule.metric, metrics)}; the rule was not applied "
+                "(fix the study and re-analyse with `hristudy report RUN --study FILE`)"
             )
+            continue
         else:
             means = table.groupby("participant")[rule.metric].mean()
             mask = pd.Series(False, index=means.index)
@@ -219,6 +234,7 @@ def apply_exclusions(plan: StudyPlan, table: pd.DataFrame) -> None:
             hit = set(means.index[mask])
         free = table["excluded"] == ""
         table.loc[free & table["participant"].isin(hit), "excluded"] = rule.reason
+    return problems
 
 
 def manifest(

@@ -25,6 +25,7 @@ class RunOutcome:
     folder: RunFolder
     table: pd.DataFrame
     failures: list[dict]
+    problems: list[str]
     ran: int
     skipped: int
 
@@ -72,11 +73,11 @@ def run_study(
             failed += result.error is not None
             if progress is not None:
                 progress.update(task, advance=1, failed=failed)
-    table, failures = episodes_table(plan, folder)
+    table, failures, problems = episodes_table(plan, folder)
     folder.write_table(table)
     folder.write_manifest(
         manifest(plan, started=started, ended=now(), argv=argv, executor=executor.kind)
     )
     return RunOutcome(
-        folder, table, failures, ran=len(todo), skipped=len(plan.sessions) - len(todo)
+        folder, table, failures, problems, ran=len(todo), skipped=len(plan.sessions) - len(todo)
     )

@@ -96,10 +96,11 @@ def run_session(spec: SessionSpec, plugins: Plugins) -> SessionResult:
                 ),
             )
             stage = f"trial {trial} metrics"
-            values, extra_series = _metrics(metrics, record, plugins)
+            arrays = record.arrays()
+            values, extra_series = _metrics(metrics, record, arrays, plugins)
             hook.hristudy_episode_end(session=info, trial=trial, record=record, metrics=values)
             rows.append(values)
-            series.append(record.arrays() | extra_series)
+            series.append(arrays | extra_series)
             if planner.learns:
                 stage = f"trial {trial} learning"
                 planner.learn(TrialOutcome(trial=trial, metrics=values, record=record))
@@ -138,13 +139,22 @@ def _streams(spec: SessionSpec, trial: int) -> EpisodeStreams:
 
 
 def _metrics(
-    metrics: list[Metric], record: EpisodeRecord, plugins: Plugins
+    metrics: list[Metric],
+    record: EpisodeRecord,
+    recorded: Mapping[str, np.ndarray],
+    plugins: Plugins,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     values: dict[str, float] = {}
     series: dict[str, np.ndarray] = {}
     sources = [(f"metric {m.name!r}", m.compute(record)) for m in metrics]
     for m in metrics:
-        series.update(m.series(record))
+        for key, samples in m.series(record).items():
+            if key in recorded or key in series:
+                raise ValueError(
+                    f"metric {m.name!r} names its series {key!r}, which is "
+                    "already recorded; choose another name"
+                )
+            series[key] = samples
     for impl in plugins.pm.hook.hristudy_episode_metrics.get_hookimpls():
         extra = impl.function(record=record)
         if extra:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import pandas as pd
@@ -25,6 +25,7 @@ class RunView:
     table: pd.DataFrame
     failures: list[dict]
     folder: RunFolder
+    problems: list[str] = field(default_factory=list)
 
 
 def metric_columns(plan: StudyPlan, table: pd.DataFrame) -> list[str]:
@@ -53,6 +54,8 @@ def summary(view: RunView, results: list[Any] | None = None) -> RenderableType:
     parts: list[RenderableType] = [head]
     if plan.file.study.description:
         parts.append(Text(plan.file.study.description, style="italic"))
+    for problem in view.problems:
+        parts.append(Text(f"error: {problem}", style="bold red"))
     for pid, reason in excluded.itertuples(index=False):
         parts.append(Text(f"participant {pid} excluded: {reason}", style="yellow"))
     parts += [to_rich(r) for r in results]

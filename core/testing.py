@@ -431,7 +431,9 @@ def _contract_problem(
                 h, d = result.mean.shape
                 if result.cov is None or result.cov.shape != (h, d, d):
                     return f"declares prediction:cov but cov is not ({h}, {d}, {d})"
-                return _psd(result.cov, d)
+                problem = _psd(result.cov, d)
+                if problem:
+                    return problem
         if "prediction:goal_probs" in provides:
             return _probs(result.goal_probs, None, "goal_probs")
         return ""

@@ -4,5 +4,6 @@ SHIPPED: tuple[str, ...] = (
     "hristudy.plugins.field",
     "hristudy.plugins.estimators",
     "hristudy.plugins.predictors",
+    "hristudy.plugins.mpc",
     "hristudy.plugins.accompany_metrics",
 )

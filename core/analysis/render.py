@@ -153,7 +153,8 @@ def _row_significant(result: AnalysisResult) -> tuple[set[str], str | None]:
 
 def _apa_marked(result: AnalysisResult) -> list[tuple[str, bool]]:
     sig, _ = _row_significant(result)
-    return [(line, any(line.startswith(f"{s}:") for s in sig)) for line in result.apa]
+    # A reading is "label: statistics"; match the whole label ("gap" is not "gap:estimator").
+    return [(line, any(line.startswith(f"{s}: ") for s in sig)) for line in result.apa]
 
 
 def _comparison_strings(result: AnalysisResult) -> pd.DataFrame:

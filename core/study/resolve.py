@@ -81,10 +81,12 @@ class SessionSpec:
     trials: int
     metrics: tuple[ComponentChoice, ...]
     plugins: tuple[str, ...] = ()
+    versions: tuple[tuple[str, str], ...] = ()
 
     @property
     def key(self) -> str:
-        """Content hash of the resolved specification (with the hristudy version)."""
+        """Content hash of the resolved specification, with hristudy's and the plugin
+        distributions' versions (a new plugin release re-runs the sessions on resume)."""
         payload = json.dumps([__version__, asdict(self)], sort_keys=True, default=repr)
         return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
@@ -204,6 +206,7 @@ class _Resolver:
         orders = condition_orders(names, count, study.participants.order, seed)
         traits = [sample_traits(seed, p, trait_dists) for p in range(count)]
         by_name = {c.name: c for c in conditions}
+        versions = tuple(self.plugins.distributions().items())
         sessions = [
             SessionSpec(
                 study=study.study.name,
@@ -217,6 +220,7 @@ class _Resolver:
                 trials=study.study.trials,
                 metrics=metrics,
                 plugins=tuple(study.study.plugins),
+                versions=versions,
             )
             for p in range(count)
             for index, name in enumerate(orders[p])
@@ -376,6 +380,11 @@ class _Resolver:
                 if choice is None:
                     return None
                 components[kind] = choice
+        if "predictor" in components and "estimator" not in components:
+            self.problems.append(
+                f"conditions.{name}: predictor {components['predictor'].name!r} predicts from "
+                "estimates, but the condition has no estimator"
+            )
         if simulator is not None:
             classes = {"simulator": type(simulator)}
             classes |= {k: self.registry.get(k, c.name) for k, c in components.items()}

@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..analysis.spec import AnalysisSpec
+from ..figures import PlotSpec
 
 __all__ = ["ComponentSpec", "StudyFile"]
 
@@ -155,6 +156,7 @@ class StudyFile(_Strict):
     participants: ParticipantsSpec
     metrics: list[ComponentSpec] = Field(default_factory=list)
     analyses: list[AnalysisSpec] = Field(default_factory=list)
+    plots: list[PlotSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _some_condition(self) -> StudyFile:

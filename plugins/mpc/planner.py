@@ -62,7 +62,9 @@ class MPCParams(ParamSchema):
         1e-3, ge=0.0, doc="Weight of sum a^2 + w^2 (not in the paper; makes the optimum unique)."
     )
     safety_distance: float | None = param(
-        None, ge=0.0, doc=_preset("Safety distance d_s to the human, eq. 6h (2014: 2 m, 2015: 1 m).")
+        None,
+        ge=0.0,
+        doc=_preset("Safety distance d_s to the human, eq. 6h (2014: 2 m, 2015: 1 m)."),
     )
     obstacle_margin: float | None = param(
         None, ge=0.0, doc=_preset("Obstacle margin d_obs, eqs. 6i-6j (2014: 2 m, 2015: 1 m).")
@@ -306,7 +308,7 @@ class MPCPlanner(Planner):
         self.last_plan = None
         threats = [prob.human[1]]
         if self._shapes.count:
-            normal, offset, gap = separation(self._shapes, prob.state[None, :2])
+            normal, _, gap = separation(self._shapes, prob.state[None, :2])
             # a point towards each obstacle (normals point from the obstacle to the robot)
             threats += list(prob.state[:2] - normal[:, 0] * np.maximum(gap[:, 0, None], 0.1))
         u = fallback_action(
@@ -330,7 +332,7 @@ class MPCPlanner(Planner):
         U = np.zeros((N, 2))
         if self.params.warm_start and self._previous is not None:
             t_prev, prev = self._previous
-            shift = int(round((t - t_prev) / dt))
+            shift = round((t - t_prev) / dt)
             if 0 <= shift < N:
                 U[: N - shift] = prev[shift:]
                 U[N - shift :] = prev[-1]

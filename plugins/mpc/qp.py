@@ -107,8 +107,8 @@ class QPSolver:
         P_vals: np.ndarray,
         q: np.ndarray,
         A_vals: np.ndarray,
-        l: np.ndarray,
-        u: np.ndarray,
+        lo: np.ndarray,
+        up: np.ndarray,
         x0: np.ndarray | None = None,
         y0: np.ndarray | None = None,
     ) -> QPResult:
@@ -116,22 +116,22 @@ class QPSolver:
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
         if self.direct:
-            return self._solve_osqp(q, l, u, x0, y0)
-        return self._solve_qpsolvers(q, l, u, x0)
+            return self._solve_osqp(q, lo, up, x0, y0)
+        return self._solve_qpsolvers(q, lo, up, x0)
 
-    def _solve_osqp(self, q, l, u, x0, y0) -> QPResult:
+    def _solve_osqp(self, q, lo, up, x0, y0) -> QPResult:
         import osqp
 
         if self._osqp is None:
             self._osqp = osqp.OSQP()
             self._osqp.setup(
-                self.P, q, self.A, l, u,
+                self.P, q, self.A, lo, up,
                 verbose=False, eps_abs=self.eps, eps_rel=self.eps, polishing=True,
                 max_iter=10000, warm_starting=True,
                 adaptive_rho_interval=25,  # fixed: the default (0) adapts by wall time
             )  # fmt: skip
         else:
-            self._osqp.update(q=q, l=l, u=u, Px=self.P.data, Ax=self.A.data)
+            self._osqp.update(q=q, l=lo, u=up, Px=self.P.data, Ax=self.A.data)
         if x0 is not None:
             self._osqp.warm_start(x=x0, y=y0)
         res = self._osqp.solve(raise_error=False)
@@ -147,22 +147,22 @@ class QPSolver:
         y = None if name != "solved" else np.array(res.y)
         return QPResult(name, x, y, int(res.info.iter))
 
-    def _solve_qpsolvers(self, q, l, u, x0) -> QPResult:
+    def _solve_qpsolvers(self, q, lo, up, x0) -> QPResult:
         import qpsolvers
 
         A = self.A.tocsr()
-        eq = np.isfinite(l) & np.isfinite(u) & (u - l <= 1e-12)
-        up = np.isfinite(u) & ~eq
-        lo = np.isfinite(l) & ~eq
-        G = sp.vstack([A[up], -A[lo]]).tocsc()
-        h = np.concatenate([u[up], -l[lo]])
+        eq = np.isfinite(lo) & np.isfinite(up) & (up - lo <= 1e-12)
+        has_up = np.isfinite(up) & ~eq
+        has_lo = np.isfinite(lo) & ~eq
+        G = sp.vstack([A[has_up], -A[has_lo]]).tocsc()
+        h = np.concatenate([up[has_up], -lo[has_lo]])
         P = self.P + sp.triu(self.P, 1).T  # qpsolvers wants the full symmetric matrix
         kwargs = {}
         if self.solver == "osqp":
             kwargs = {"eps_abs": self.eps, "eps_rel": self.eps, "polishing": True}
         try:
             x = qpsolvers.solve_qp(
-                P.tocsc(), q, G, h, A[eq].tocsc(), l[eq],
+                P.tocsc(), q, G, h, A[eq].tocsc(), lo[eq],
                 solver=self.solver, initvals=x0, **kwargs,
             )  # fmt: skip
         except Exception as exc:  # solver-specific errors: report as a failed solve

@@ -387,7 +387,9 @@ class UnicycleSQP:
         heading = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])
         away = np.where(dist[:, None] > 1e-9, rel / np.maximum(dist, 1e-9)[:, None], heading)
         nh = np.sum(away * H[1:], axis=1)
-        self._point_rows(vals, lo, self.r_safe, away, np.where(cons, s.safety + s.backoff + nh, -INF))
+        self._point_rows(
+            vals, lo, self.r_safe, away, np.where(cons, s.safety + s.backoff + nh, -INF)
+        )
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
             self._point_rows(vals, lo, self.r_clo, away, np.where(cons, cmin + nh, -INF))
@@ -471,7 +473,9 @@ class UnicycleSQP:
         if s.comfort == "soft" and n >= 2:
             d = np.sqrt(d2[1:])
             lo_, hi_ = s.comfort_band
-            band = s.comfort_penalty * float(np.sum(np.maximum(lo_ - d, 0) + np.maximum(d - hi_, 0)))
+            band = s.comfort_penalty * float(
+                np.sum(np.maximum(lo_ - d, 0) + np.maximum(d - hi_, 0))
+            )
         return float(pos + spd + band + s.w_input * np.sum(U[:n] ** 2))
 
     def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:

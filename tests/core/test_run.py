@@ -202,3 +202,33 @@ def test_usage_errors_exit_2(toy_text, write_study, tmp_path, capsys):
     assert main(["run", str(study), "--scheduler", "tcp://x:1"]) == 2
     assert main(["bogus"]) == 2
     assert main(["report", str(tmp_path)]) == 2
+
+
+def test_exclusion_on_an_unknown_metric(toy_text, write_study, tmp_path, capsys):
+    text = toy_text + '\n[[participants.exclude]]\nmetric = "toy_gapp"\nabove = 1\nreason = "x"\n'
+    assert _run(write_study(text), tmp_path / "run", "--workers", "1") == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "participants.exclude.0.metric: 'toy_gapp' is not a metric column" in err
+    assert "did you mean 'toy_gap'" in err
+    for name in ("episodes.csv", "manifest.json", "summary.txt"):  # the run is complete
+        assert (tmp_path / "run" / name).is_file()
+    fixed = write_study(text.replace('"toy_gapp"', '"toy_gap"'), "fixed.toml")
+    assert main(["report", str(tmp_path / "run"), "--study", str(fixed)]) == 0
+
+
+def test_unknown_component_in_plugins_command(capsys):
+    assert main(["plugins", "toy-waker"]) == 2
+    assert "did you mean 'toy-walker'" in capsys.readouterr().err
+
+
+def test_study_may_name_a_plugin_also_loaded_by_entry_point(toy_text, write_study, capsys):
+    text = toy_text.replace('[study]\n', '[study]\nplugins = ["hristudy_toy.plugin"]\n')
+    assert main(["validate", str(write_study(text))]) == 0
+    text = toy_text.replace('[study]\n', '[study]\nplugins = ["no_such_plugin_mod"]\n')
+    assert main(["validate", str(write_study(text, "bad.toml"))]) == 2
+    assert "bad.toml:" in capsys.readouterr().err
+
+
+def test_results_are_readable_by_others(toy_text, write_study, tmp_path):
+    assert _run(write_study(toy_text), tmp_path / "run", "--workers", "1") == 0
+    assert (tmp_path / "run" / "episodes.csv").stat().st_mode & 0o044 == 0o044

@@ -92,3 +92,27 @@ def test_all_problems_reported_together(toy_text, write_study, capsys):
 def test_missing_file_is_bad_input(tmp_path, capsys):
     assert main(["validate", str(tmp_path / "nope.toml")]) == 2
     assert "cannot read study file" in capsys.readouterr().err
+
+
+def test_predictor_without_estimator_is_rejected(toy_text, write_study, capsys):
+    text = toy_text.replace('estimator = "toy-kf"\n', "", 1)
+    text = text.split("[factors.estimator]")[0] + "[participants]" + text.split("[participants]")[1]
+    assert main(["validate", str(write_study(text))]) == 2
+    assert "predictor 'toy-cv' predicts from estimates, but the condition has no estimator" in (
+        " ".join(capsys.readouterr().err.split())
+    )
+
+
+def test_brackets_in_messages_survive(toy_text, write_study, capsys):
+    text = toy_text.replace('planner = "toy-follow"\n', "", 1)
+    text = text.replace("near = { planner = { gap = 0.5 } }", "near = { predictor = 'toy-cv' }")
+    text = text.replace("far = { planner = { gap = 1.5 } }", "far = { predictor = 'toy-cv' }")
+    assert main(["validate", str(write_study(text))]) == 2
+    assert "in the condition or in [defaults])" in capsys.readouterr().err
+
+
+def test_list_parameters_take_no_scalar_bounds():
+    from hristudy.core.params import param
+
+    with pytest.raises(TypeError, match="bounds apply to numbers"):
+        param([1.0], ge=0, doc="a list")

@@ -53,13 +53,13 @@ def test_stops_inside_the_safety_distance_and_never_reverses():
 
 def test_slows_down_between_safety_and_comfort_distance():
     g = make()
-    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([0.75 + 2.2, 0.0], [0.0, 0.0]), None).u
-    # the human stands still: desired speed 0 regardless of the band; with a walking human
-    # the desired speed is v_h (d - d_s) / (d_c - d_s)
+    # a standing human: desired speed 0 (v_h = 0), so the robot brakes as hard as allowed
+    u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([2.95, 0.0], [0.0, 0.0]), None).u
     assert u[0] == pytest.approx(-3.0)
+    # walking human one step ahead at 2.95, robot at 0.75: d = 2.2 in (d_s, d_c)
     u = g.plan(0.0, np.array([0.0, 0.0, 0.0, 1.5]), walking([2.2, 0.0], [1.5, 0.0]), None).u
-    d = 2.2 + 0.75 - 0.75  # human one step ahead at 2.95, robot at 0.75
-    assert u[0] == pytest.approx((1.5 * (d - 2.0) / 0.4 - 1.5) / 0.5)
+    v_des = 1.5 * (2.2 - 2.0) / (2.4 - 2.0)
+    assert u[0] == pytest.approx((v_des - 1.5) / 0.5)
 
 
 def test_obstacle_guard_turns_away_from_a_disc_ahead():
@@ -74,7 +74,10 @@ def test_obstacle_guard_turns_away_from_a_disc_ahead():
 
 def test_world_limits_are_used():
     world = World(
-        "unicycle", 0.05, np.zeros((2, 2)), info={"accel_bounds": (-1, 0.5), "turn_rate_bounds": (-0.2, 0.2)}
+        "unicycle",
+        0.05,
+        np.zeros((2, 2)),
+        info={"accel_bounds": (-1, 0.5), "turn_rate_bounds": (-0.2, 0.2)},
     )
     g = GreedyPlanner()
     g.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)

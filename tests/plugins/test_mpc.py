@@ -34,7 +34,9 @@ def straight_prediction(t, pos, vel, horizon=5, dt=0.5) -> Prediction:
 
 
 def estimate(t, pos, vel) -> Estimate:
-    return Estimate(t, np.array([pos[0], vel[0], pos[1], vel[1]]), np.eye(4), ("x", "vx", "y", "vy"))
+    return Estimate(
+        t, np.array([pos[0], vel[0], pos[1], vel[1]]), np.eye(4), ("x", "vx", "y", "vy")
+    )
 
 
 # -- independent geometry: exact point distance to a disc / sector of span <= pi -----------
