@@ -222,9 +222,9 @@ def test_unknown_component_in_plugins_command(capsys):
 
 
 def test_study_may_name_a_plugin_also_loaded_by_entry_point(toy_text, write_study, capsys):
-    text = toy_text.replace('[study]\n', '[study]\nplugins = ["hristudy_toy.plugin"]\n')
+    text = toy_text.replace("[study]\n", '[study]\nplugins = ["hristudy_toy.plugin"]\n')
     assert main(["validate", str(write_study(text))]) == 0
-    text = toy_text.replace('[study]\n', '[study]\nplugins = ["no_such_plugin_mod"]\n')
+    text = toy_text.replace("[study]\n", '[study]\nplugins = ["no_such_plugin_mod"]\n')
     assert main(["validate", str(write_study(text, "bad.toml"))]) == 2
     assert "bad.toml:" in capsys.readouterr().err
 
