@@ -24,6 +24,7 @@ from ..components import Simulator, unmet_requirements
 from ..params import ParameterError, format_validation_error
 from ..registry import Plugins, RegistryError, load_plugins
 from ..scheduler import Schedule
+from ..suggest import did_you_mean
 from .locate import KeyLines
 from .participants import condition_orders, sample_traits
 from .schema import StudyFile
@@ -326,8 +327,12 @@ class _Resolver:
                     continue
                 options.append((factor, level, value))
             per_factor.append(options)
+        omit = self._omissions()
         out = []
         for combo in itertools.product(*per_factor) if per_factor else ():
+            levels = {f: lv for f, lv, _ in combo}
+            if any(rule.items() <= levels.items() for rule in omit):
+                continue
             overrides: dict[str, Any] = {}
             where: dict[str, str] = {}
             named_by: dict[str, str] = {}
@@ -352,8 +357,23 @@ class _Resolver:
             for kind, place in named_at.items():
                 where[f"{kind}.name"] = place
             name = "+".join(level for _, level, _ in combo)
-            out.append((name, overrides, {f: lv for f, lv, _ in combo}, where))
+            out.append((name, overrides, levels, where))
         return out
+
+    def _omissions(self) -> list[dict[str, str]]:
+        factors = self.study.factors
+        for i, rule in enumerate(self.study.omit):
+            for factor, level in rule.items():
+                if factor not in factors:
+                    self.problems.append(
+                        f"omit.{i}.{factor}: no factor {factor!r}{did_you_mean(factor, factors)}"
+                    )
+                elif level not in factors[factor]:
+                    self.problems.append(
+                        f"omit.{i}.{factor}: factor {factor!r} has no level {level!r}"
+                        f"{did_you_mean(level, factors[factor])}"
+                    )
+        return self.study.omit
 
     def _condition(
         self,
@@ -405,8 +425,6 @@ class _Resolver:
         given = self.study.participants.traits
         for name in given:
             if name not in known:
-                from ..suggest import did_you_mean
-
                 self.problems.append(
                     f"participants.traits.{name}: simulator {simulator.name!r} has no trait "
                     f"{name!r}{did_you_mean(name, known)}"

@@ -153,6 +153,10 @@ class StudyFile(_Strict):
     defaults: ConditionSpec = Field(default_factory=ConditionSpec)
     conditions: dict[str, ConditionSpec] = Field(default_factory=dict)
     factors: dict[str, dict[str, str | dict[str, Any]]] = Field(default_factory=dict)
+    omit: list[dict[str, str]] = Field(
+        default_factory=list,
+        description="Level combinations not to cross, e.g. {estimator = 'kf', predictor = 'imm'}.",
+    )
     participants: ParticipantsSpec
     metrics: list[ComponentSpec] = Field(default_factory=list)
     analyses: list[AnalysisSpec] = Field(default_factory=list)

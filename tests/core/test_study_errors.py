@@ -116,3 +116,19 @@ def test_list_parameters_take_no_scalar_bounds():
 
     with pytest.raises(TypeError, match="bounds apply to numbers"):
         param([1.0], ge=0, doc="a list")
+
+
+def test_omitted_combinations_are_not_crossed(toy_text, plugins):
+    from hristudy.core.study.resolve import resolve_study
+
+    text = 'omit = [{ gap = "far", estimator = "loose" }]\n' + toy_text
+    plan = resolve_study(text, plugins=plugins)
+    assert [c.name for c in plan.conditions] == ["near+tight", "near+loose", "far+tight"]
+
+
+def test_omit_names_unknown_levels(toy_text, write_study, capsys):
+    text = 'omit = [{ gap = "farr" }]\n' + toy_text
+    assert main(["validate", str(write_study(text))]) == 2
+    assert "omit.0.gap: factor 'gap' has no level 'farr'; did you mean 'far'?" in (
+        capsys.readouterr().err
+    )
