@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import io
 import json
 import sys
 from collections.abc import Sequence
@@ -26,6 +27,7 @@ from .study.resolve import StudyError, StudyPlan
 __all__ = ["main"]
 
 OK, FAILED, BAD_INPUT = 0, 1, 2
+SUMMARY_WIDTH = 120
 
 
 class UsageError(Exception):
@@ -151,7 +153,7 @@ def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int
         raise UsageError("--resume needs --out RUN (the run folder to finish)")
     plan = _load(args.study, plugins, overrides)
     out = args.out or Path("runs") / f"{plan.name}-{_stamp()}"
-    console = Console(record=True)
+    console = _stdout()
     outcome = run_study(
         plan,
         out,
@@ -163,15 +165,21 @@ def _cmd_run(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int
     )
     view = RunView(plan, outcome.table, outcome.failures, outcome.folder, outcome.problems)
     results = analyse(view)
-    console.print(summary(view, results))
+    lines = [summary(view, results)]
     if outcome.skipped:
-        console.print(f"resumed: {outcome.skipped} finished sessions kept, {outcome.ran} run")
-    if args.plots:
-        _plots(results, view)
-    console.print(f"results: {outcome.folder.path}", highlight=False)
+        lines.append(f"resumed: {outcome.skipped} finished sessions kept, {outcome.ran} run")
+    lines.append(f"results: {outcome.folder.path}")
+    for line in lines:
+        console.print(line, highlight=False)
+    # The stored summary is laid out wide enough for the tables, whatever the terminal.
+    wide = Console(record=True, width=SUMMARY_WIDTH, file=io.StringIO())
+    for line in lines:
+        wide.print(line, highlight=False)
     from .results import write_atomic
 
-    write_atomic(outcome.folder.path / "summary.txt", console.export_text())
+    write_atomic(outcome.folder.path / "summary.txt", wide.export_text())
+    if args.plots:
+        _plots(results, view)
     return _status(outcome.failures, outcome.problems)
 
 
@@ -195,7 +203,7 @@ def _cmd_report(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> 
     view = RunView(plan, table, failures, folder, problems)
     results = analyse(view)
     if args.format == "table":
-        Console().print(summary(view, results))
+        _stdout().print(summary(view, results))
     elif args.format == "markdown":
         sys.stdout.write(to_markdown(results))
     elif args.format == "json":
@@ -304,6 +312,11 @@ def _describe(kind: str, name: str, cls: type, registry: Any) -> dict[str, Any]:
 
 def _short(text: str, width: int = 32) -> str:
     return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _stdout() -> Console:
+    """The console for summaries: the terminal's width, or wide enough when piped."""
+    return Console(width=None if sys.stdout.isatty() else SUMMARY_WIDTH)
 
 
 def _stamp() -> str:

@@ -74,9 +74,23 @@ _TIME_OF_PREFIX = (
 )
 
 
-def time_axis(key: str) -> str:
-    """The time key of a series key (``"t"``, the simulator's, unless named otherwise)."""
-    return next((t for prefix, t in _TIME_OF_PREFIX if key.startswith(prefix)), "t")
+_TIMES = ("t", "est_t", "ctrl_t", "pred_t", "reading_t")
+
+
+def time_axis(key: str, data: Mapping[str, np.ndarray] | None = None) -> str:
+    """The time key of a series key.
+
+    Recorded arrays are stamped by their prefix (``est_mean`` by ``est_t``); metric series are
+    per simulator step (``t``). With ``data``, the first stamp of matching length wins.
+    """
+    named = next((t for prefix, t in _TIME_OF_PREFIX if key.startswith(prefix)), "t")
+    if data is None or key not in data:
+        return named
+    length = len(data[key])
+    for candidate in (named, *_TIMES):
+        if candidate in data and len(data[candidate]) == length:
+            return candidate
+    raise ValueError(f"series {key!r} has {length} samples, matching no time stamps")
 
 
 def select(data: Mapping[str, np.ndarray], selector: str) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +104,7 @@ def select(data: Mapping[str, np.ndarray], selector: str) -> tuple[np.ndarray, n
     values = np.asarray(data[key], dtype=float)
     if columns:
         values = values.reshape(len(values), -1)[:, [int(c) for c in columns.split(",")]]
-    return np.asarray(data[time_axis(key)], dtype=float), values
+    return np.asarray(data[time_axis(key, data)], dtype=float), values
 
 
 def draw_figures(

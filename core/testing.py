@@ -88,6 +88,7 @@ def checks(
         ("check_declarations", harness.check_declarations),
         ("check_defaults_construct", harness.check_defaults_construct),
         ("check_invalid_params_rejected", harness.check_invalid_params_rejected),
+        ("check_params_round_trip", harness.check_params_round_trip),
         ("check_outputs_honour_contract", harness.check_outputs),
         ("check_reset_deterministic", harness.check_deterministic),
         ("check_no_input_mutation", harness.check_no_input_mutation),
@@ -176,6 +177,16 @@ class _Harness:
                 self._expect_rejected({name: bad}, name)
             if info.annotation in (int, float):
                 self._expect_rejected({name: {"not": "a number"}}, name)
+
+    def check_params_round_trip(self) -> None:
+        """Validated parameters, as stored in a run's resolved.json, must validate again."""
+        first = self.cls.validate_params(self.params).model_dump(mode="json")
+        try:
+            again = self.cls.validate_params(first).model_dump(mode="json")
+        except ParameterError as exc:
+            raise _fail(self.cls, f"its validated parameters do not validate again: {exc}") from exc
+        if again != first:
+            raise _fail(self.cls, f"parameters change on a second validation: {first} -> {again}")
 
     def _expect_rejected(self, params: dict[str, Any], name: str) -> None:
         try:

@@ -95,12 +95,16 @@ class ObstacleSpec(BaseModel):
     kind: Literal["sector", "circle"] = Field(description="Obstacle shape.")
     center: Point2 = Field(description="Centre [x, y] (m).")
     radius: float = Field(gt=0, le=1e4, description="Radius (m).")
-    start: float = Field(0.0, ge=-4 * math.pi, le=4 * math.pi, description="Sector start (rad).")
-    end: float = Field(_TWO_PI, ge=-4 * math.pi, le=4 * math.pi, description="Sector end (rad).")
+    start: float | None = Field(
+        None, ge=-4 * math.pi, le=4 * math.pi, description="Sector start (rad)."
+    )
+    end: float | None = Field(
+        None, ge=-4 * math.pi, le=4 * math.pi, description="Sector end (rad)."
+    )
 
     @model_validator(mode="after")
     def _angles(self) -> ObstacleSpec:
-        given = self.model_fields_set & {"start", "end"}
+        given = {k for k in ("start", "end") if getattr(self, k) is not None}
         if self.kind == "circle" and given:
             raise ValueError("a circle takes no start/end (use kind='sector')")
         if self.kind == "sector":
