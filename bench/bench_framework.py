@@ -2,7 +2,8 @@
 
 1. One episode through the scheduler beside the same component calls in a hand-written
    loop (no recording, no rate bookkeeping): prints both times and the overhead ratio
-   (goal: <= 10 %).
+   (goal: <= 10 %), for cheap toy components (the worst case) and for the accompany
+   study's shipped components.
 2. Sessions of about 10 ms run with 1 and 2 local workers: prints sessions per second and
    the speed-up (goal: >= 1.8x on 2 cores).
 
@@ -22,38 +23,62 @@ from hristudy.core.registry import load_plugins
 from hristudy.core.scheduler import EpisodeStreams, Schedule, run_episode
 from hristudy.core.study.resolve import resolve_study
 from hristudy.core.types import Observation, Participant
+from hristudy.plugins.estimators import IMMEstimator
+from hristudy.plugins.field import FieldSimulator
+from hristudy.plugins.mpc.greedy import GreedyPlanner
+from hristudy.plugins.predictors import IMMPredictor
 
-SCHEDULE = Schedule(sensor_rate=20.0, control_rate=20.0, max_time=60.0)
-PARTICIPANT = Participant(0, {"speed": 1.0, "noise": 0.1})
+PARTICIPANT = Participant(0, {"speed": 1.0, "noise": 0.1, "walking_speed": 1.5})
 
 
-def _parts():
+def toy_parts() -> tuple:
+    """Cheap toy components (about 50 us a step): the framework's worst case."""
     return Walker(length=1000.0), ToyKalman(), ToyExtrapolate(), Follow()
 
 
-def _streams():
+def shipped_parts() -> tuple:
+    """The accompany study's components: field (pymunk), IMM, IMM prediction, greedy."""
+    return FieldSimulator(), IMMEstimator(), IMMPredictor(), GreedyPlanner()
+
+
+CASES = {
+    # name: (components, schedule); sensor at the step rate, as the hand loop assumes
+    "toy, control every step": (toy_parts, Schedule(20.0, 20.0, max_time=60.0)),
+    "accompany (field, imm, imm, greedy), control at 2 Hz": (
+        shipped_parts,
+        Schedule(20.0, 2.0, max_time=60.0),
+    ),
+}
+
+
+def _streams() -> EpisodeStreams:
     return EpisodeStreams(*(np.random.default_rng([1, i]) for i in range(6)))
 
 
-def scheduled() -> None:
-    sim, est, pred, plan = _parts()
-    run_episode(sim, est, pred, plan, SCHEDULE, PARTICIPANT, _streams())
+def scheduled(parts, schedule: Schedule) -> None:
+    sim, est, pred, plan = parts()
+    run_episode(sim, est, pred, plan, schedule, PARTICIPANT, _streams())
 
 
-def hand_written() -> None:
-    """The same calls, in the same order, with every rate equal to the step rate."""
-    sim, est, pred, plan = _parts()
+def hand_written(parts, schedule: Schedule) -> None:
+    """The same calls in the same order: a reading every step, control every k steps."""
+    sim, est, pred, plan = parts()
     streams = _streams()
     world = sim.reset(rng=streams.world, sensor_rng=streams.sensor, participant=PARTICIPANT)
     for c, rng in ((est, streams.estimator), (pred, streams.predictor), (plan, streams.planner)):
         c.reset(rng=rng, participant=PARTICIPANT, world=world)
+    every = round(schedule.sensor_rate / schedule.control_rate)
+    action = sim.idle_action()
     truth = sim.truth()
-    for i in range(int(SCHEDULE.max_time / sim.dt)):
+    for i in range(int(schedule.max_time / sim.dt)):
         t = i * sim.dt
         estimate = est.update(Observation(t, sim.measure()))
-        prediction = pred.predict(estimate, t)
-        sim.step(plan.plan(t, truth.robot, prediction, estimate))
+        if i % every == 0:
+            action = plan.plan(t, truth.robot, pred.predict(estimate, t), estimate)
+        sim.step(action)
         truth = sim.truth()
+        if truth.done:
+            break
 
 
 def best_of(fn, repeats: int = 7) -> float:
@@ -85,40 +110,41 @@ count = {count}
 """
 
 
-def throughput(count: int = 400) -> None:
-    plugins = load_plugins()
-    length = 1.0  # about 20 steps at 1 m/s: tune so a session takes ~10 ms
-    plan = resolve_study(STUDY.format(length=length, count=count), plugins=plugins)
+def _session_ms(plugins, length: float) -> float:
+    plan = resolve_study(STUDY.format(length=length, count=20), plugins=plugins)
     start = time.perf_counter()
-    for _ in execute(plan.sessions[:20], plugins, PluginConfig(), ExecutorConfig(workers=1)):
+    for _ in execute(plan.sessions, plugins, PluginConfig(), ExecutorConfig(workers=1)):
         pass
-    per_session = (time.perf_counter() - start) / 20
-    length *= 0.010 / per_session
+    return (time.perf_counter() - start) / 20 * 1e3
+
+
+def throughput(count: int = 400, target_ms: float = 10.0) -> None:
+    """Sessions per second with 1 and 2 workers, for sessions of about ``target_ms``."""
+    plugins = load_plugins()
+    length = 1.0
+    for _ in range(3):  # calibrate the walk length (work per session) to the target time
+        length *= target_ms / _session_ms(plugins, length)
     plan = resolve_study(STUDY.format(length=length, count=count), plugins=plugins)
     rates = {}
     for workers in (1, 2):
         start = time.perf_counter()
-        n = sum(
-            1
-            for _ in execute(
-                plan.sessions, plugins, PluginConfig(), ExecutorConfig(workers=workers)
-            )
-        )
+        n = sum(1 for _ in execute(plan.sessions, plugins, PluginConfig(), ExecutorConfig(workers)))
         rates[workers] = n / (time.perf_counter() - start)
-    ms = 1000 / rates[1]
     print(
-        f"sessions of {ms:.1f} ms: 1 worker {rates[1]:.0f}/s, 2 workers {rates[2]:.0f}/s, "
-        f"speed-up {rates[2] / rates[1]:.2f}x (goal >= 1.8x)"
+        f"{count} sessions of {1000 / rates[1]:.1f} ms: 1 worker {rates[1]:.0f}/s, "
+        f"2 workers {rates[2]:.0f}/s, speed-up {rates[2] / rates[1]:.2f}x (goal >= 1.8x)"
     )
 
 
 def main() -> None:
-    ours, anchor = best_of(scheduled), best_of(hand_written)
-    steps = int(SCHEDULE.max_time / Walker().dt)
-    print(
-        f"episode of {steps} steps: scheduler {ours * 1e3:.1f} ms, hand-written loop "
-        f"{anchor * 1e3:.1f} ms, overhead {100 * (ours / anchor - 1):+.1f} % (goal <= 10 %)"
-    )
+    for name, (parts, schedule) in CASES.items():
+        ours = best_of(lambda p=parts, s=schedule: scheduled(p, s))
+        anchor = best_of(lambda p=parts, s=schedule: hand_written(p, s))
+        print(
+            f"{name}, {schedule.max_time:.0f} s episode: scheduler {ours * 1e3:.1f} ms, "
+            f"hand-written loop {anchor * 1e3:.1f} ms, overhead "
+            f"{100 * (ours / anchor - 1):+.1f} % (goal <= 10 %)"
+        )
     throughput()
 
 

@@ -9,7 +9,18 @@ from typing import Any
 
 import numpy as np
 
-from .types import Action, Ball, Estimate, Participant, Polygon, Prediction, Sector, Truth, World
+from .types import (
+    Action,
+    Ball,
+    Estimate,
+    Observation,
+    Participant,
+    Polygon,
+    Prediction,
+    Sector,
+    Truth,
+    World,
+)
 
 __all__ = ["EpisodeRecord", "Recorder"]
 
@@ -126,7 +137,7 @@ class Recorder:
 
     def __init__(self) -> None:
         self.truths: list[Truth] = []
-        self.readings: list[tuple[float, np.ndarray | None, float]] = []
+        self.readings: list[tuple[Observation, float]] = []
         self.estimates: list[Estimate] = []
         self.actions: list[tuple[float, Action]] = []
         self.predictions: list[Prediction] = []
@@ -136,7 +147,7 @@ class Recorder:
         truths = self.truths
         extra_keys = truths[0].extra.keys() if truths else ()
         extra = {k: np.asarray([tr.extra[k] for tr in truths]) for k in extra_keys}
-        dz = next((z.shape[0] for _, z, _ in self.readings if z is not None), 0)
+        dz = next((o.z.shape[0] for o, _ in self.readings if o.z is not None), 0)
         nan_row = np.full(dz, np.nan)
         est = self.estimates
         n = est[0].mean.shape[0] if est else 0
@@ -149,9 +160,9 @@ class Recorder:
             robot=_stack([tr.robot for tr in truths], (0, 0)),
             collision=np.array([tr.collision for tr in truths], dtype=bool),
             extra=extra,
-            reading_t=np.array([r[0] for r in self.readings]),
-            reading_z=_stack([nan_row if z is None else z for _, z, _ in self.readings], (0, dz)),
-            reading_arrival=np.array([r[2] for r in self.readings]),
+            reading_t=np.array([o.t for o, _ in self.readings]),
+            reading_z=_stack([nan_row if o.z is None else o.z for o, _ in self.readings], (0, dz)),
+            reading_arrival=np.array([arrival for _, arrival in self.readings]),
             est_t=np.array([e.t for e in est]),
             est_mean=_stack([e.mean for e in est], (0, n)),
             est_cov=_stack([e.cov for e in est], (0, n, n)),

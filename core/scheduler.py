@@ -136,7 +136,7 @@ def run_episode(
             pending.append((t + latency, Observation(t, z)))
         while pending and pending[0][0] <= t + _EPS:
             obs = pending.popleft()[1]
-            readings.append((obs.t, obs.z, t))
+            readings.append((obs, t))
             if update is not None:
                 estimate = update(obs)
                 estimates.append(estimate)
