@@ -6,4 +6,5 @@ SHIPPED: tuple[str, ...] = (
     "hristudy.plugins.predictors",
     "hristudy.plugins.mpc",
     "hristudy.plugins.accompany_metrics",
+    "hristudy.plugins.planner_metrics",
 )
