@@ -91,6 +91,19 @@ class Shapes:
         """Number of obstacles (sectors and balls first, then polygons)."""
         return len(self.radius) + len(self.polygons)
 
+    def take(self, idx: np.ndarray) -> Shapes:
+        """The obstacles ``idx`` (indices into ``0..count-1``, increasing) as a new ``Shapes``."""
+        idx = np.asarray(idx, int)
+        ks = len(self.radius)
+        sec = idx[idx < ks]
+        return Shapes(
+            self.center[sec],
+            self.radius[sec],
+            self.start[sec],
+            self.span[sec],
+            tuple(self.polygons[j - ks] for j in idx[idx >= ks]),
+        )
+
 
 def _sector_support(center, radius, start, span, phi):
     """Support of sectors along angles ``phi``; all arguments broadcast together."""
@@ -179,13 +192,47 @@ def separation(
     ks = len(shapes.radius)
     if ks == 0:
         return _search(shapes, a, b)
-    normal, offset, gap, ok = _closed_form(shapes, a, b)
-    if ks < k or not ok.all():
-        n2, o2, g2 = _search(shapes, a, b)
-        bad = np.ones((k, m), bool)
-        bad[:ks] = ~ok
-        normal[bad], offset[bad], gap[bad] = n2[bad], o2[bad], g2[bad]
+    normal = np.zeros((k, m, 2))
+    offset = np.zeros((k, m))
+    gap = np.zeros((k, m))
+    ok = np.zeros((k, m), bool)
+    ball = shapes.span >= TWO_PI - 1e-12
+    if ball.any():
+        j = np.flatnonzero(ball)
+        normal[j], offset[j], gap[j], ok[j] = _ball_form(shapes.center[j], shapes.radius[j], a, b)
+    if not ball.all():
+        j = np.flatnonzero(~ball)
+        sub = shapes.take(j)
+        normal[j], offset[j], gap[j], ok[j] = _closed_form(sub, a, b)
+    if not ok.all():
+        j = np.flatnonzero(~ok.all(axis=1))  # obstacles with a pair left to search
+        n2, o2, g2 = _search(shapes.take(j), a, b)
+        bad = ~ok[j]
+        for arr, new in ((normal, n2), (offset, o2), (gap, g2)):
+            sub = arr[j]
+            sub[bad] = new[bad]
+            arr[j] = sub
     return normal, offset, gap
+
+
+def _ball_form(center: np.ndarray, radius: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Exact half-planes for discs: the normal from the centre to its closest segment point.
+
+    The segment lies on the far side of the tangent line at its point ``q`` closest to the
+    centre ``c`` (projection onto a convex set), so ``n = (q - c)/|q - c|`` separates with
+    ``gap = |q - c| - r``; pairs with ``q = c`` (segment through the centre) are left to the
+    search (``ok`` False).
+    """
+    c = center[:, None, :]
+    q = _proj(c, a[None], b[None])
+    rel = q - c
+    d = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
+    ok = d > 1e-9
+    normal = rel / np.where(ok, d, 1.0)[..., None]
+    normal[~ok] = (1.0, 0.0)
+    offset = np.einsum("kmi,ki->km", normal, center) + radius[:, None]
+    gap = np.minimum(np.einsum("kmi,mi->km", normal, a), np.einsum("kmi,mi->km", normal, b))
+    return normal, offset, gap - offset, ok
 
 
 def _proj(p, s0, s1):

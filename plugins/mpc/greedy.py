@@ -11,9 +11,17 @@ the human speed." Concretely, at each control step:
    linearly to 0 between ``d_c`` and ``d_s``, stop inside ``d_s``; an optional catch-up
    gain adds ``k (d - d_c)`` beyond ``d_c`` (0 by default: pure speed matching).
    ``a = clip((v_des - v) / dt)``, never making ``v`` negative.
-4. Optional obstacle guard: if the next segment ``p1 -> p2`` would come closer than the
-   margin to an obstacle, take the admissible turn rate nearest to the desired one; if none
-   is admissible, brake and take the turn rate with the most clearance.
+4. Optional obstacle guard. A turn rate is *admissible* when the next segment ``p1 -> p2``
+   keeps the clearance ``min(margin, clearance of p1)`` from every obstacle: the margin, or,
+   when the robot is already inside it (zero-order hold, a start inside), no closer than
+   now. The guard takes the admissible turn rate nearest to the desired one, so a robot
+   whose way to the human is blocked slides along the obstacle (the tangent direction is
+   admissible) instead of stopping at it. If no turn rate is admissible at the desired
+   acceleration it slows down only as much as needed (acceleration candidates from the
+   desired one down to the hardest brake: a shorter segment turns more sharply); if none
+   is admissible even then, it brakes and turns (on the spot once stopped) towards the
+   admissible heading nearest the desired one. So a stop next to an obstacle is never
+   permanent: once facing an admissible heading the robot starts again.
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ from .scene import Limits, human_reference, limits_from
 __all__ = ["GreedyPlanner"]
 
 _N_TURN_CANDIDATES = 13
+_N_ACCEL_CANDIDATES = 5  # desired acceleration down to the hardest brake
+_N_HEADINGS = 72  # headings searched when no turn rate of this step is admissible
 
 
 class GreedyParams(ParamSchema):
@@ -126,21 +136,45 @@ class GreedyPlanner(Planner):
         """Keep the next segment ``p1 -> p2`` clear of obstacles (see module doc, step 4)."""
         lim, dt = self._limits, self.params.dt
         cands = np.linspace(*lim.turn_rate, _N_TURN_CANDIDATES)
-        cands = np.concatenate([[w], cands[np.argsort(np.abs(cands - w))]])
+        cands = np.concatenate([[w], cands[np.argsort(np.abs(cands - w), kind="stable")]])
+        _, _, g1 = separation(self._shapes, p1[None])
+        need = np.minimum(margin, g1[:, 0]) - 1e-9  # per obstacle: margin, or no closer
 
-        def clearance(acc: float) -> np.ndarray:
-            v1 = v + acc * dt
+        def clearance_ok(acc: float) -> tuple[np.ndarray, np.ndarray]:
+            v1 = max(v + acc * dt, 0.0)
             heads = th + cands * dt
             p2 = p1 + v1 * dt * np.column_stack([np.cos(heads), np.sin(heads)])
             _, _, gap = separation(self._shapes, np.repeat(p1[None], len(cands), 0), p2)
-            return np.min(gap, axis=0)
+            return np.all(gap >= need[:, None], axis=0), np.min(gap - need[:, None], axis=0)
 
-        gap = clearance(a)
-        ok = np.flatnonzero(gap >= margin)
-        if len(ok) and ok[0] == 0:
+        ok, _ = clearance_ok(a)
+        idx = np.flatnonzero(ok)
+        if len(idx) and idx[0] == 0:
             return a, w, 0.0
-        if len(ok):
-            return a, float(cands[ok[0]]), 1.0
+        if len(idx):
+            return a, float(cands[idx[0]]), 1.0
+        # none at the desired acceleration: slow down only as much as needed (a shorter
+        # segment turns more sharply)
         brake = max(lim.accel[0], -v / dt)
-        gap = clearance(brake)
-        return brake, float(cands[int(np.argmax(gap))]), 1.0
+        for acc in np.linspace(a, brake, _N_ACCEL_CANDIDATES)[1:]:
+            if v + acc * dt <= 1e-6:
+                break  # standing still is "admissible" but gets nowhere: turn (below)
+            idx = np.flatnonzero(clearance_ok(acc)[0])
+            if len(idx):
+                return float(acc), float(cands[idx[0]]), 1.0
+        # no admissible turn this step: brake and turn (on the spot once stopped) towards the
+        # admissible heading nearest the desired one, judged on a look-ahead segment
+        look = max((v + a * dt) * dt, 0.5 * margin, 0.1)
+        heads = th + w * dt + np.linspace(-np.pi, np.pi, _N_HEADINGS, endpoint=False)
+        p2 = p1 + look * np.column_stack([np.cos(heads), np.sin(heads)])
+        _, _, gap = separation(self._shapes, np.repeat(p1[None], len(heads), 0), p2)
+        free = np.all(gap >= need[:, None], axis=0)
+        if not free.any():
+            _, slack = clearance_ok(brake)
+            return brake, float(cands[int(np.argmax(slack))]), 1.0
+        off = heads[free] - th  # turn needed to face each admissible heading
+        off = (off + np.pi) % (2 * np.pi) - np.pi
+        desired = (w * dt + np.pi) % (2 * np.pi) - np.pi
+        err = (off - desired + np.pi) % (2 * np.pi) - np.pi
+        target = off[int(np.argmin(np.abs(err)))]
+        return brake, float(np.clip(target / dt, *lim.turn_rate)), 1.0

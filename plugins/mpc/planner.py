@@ -66,6 +66,12 @@ class MPCParams(ParamSchema):
         ge=0.0,
         doc=_preset("Safety distance d_s to the human, eq. 6h (2014: 2 m, 2015: 1 m)."),
     )
+    safety_buffer: float = param(
+        0.5,
+        ge=0.0,
+        doc="Added to d_s in (6h) (m): the constraint is on the *predicted* human, whose "
+        "estimate errs by 0.5-2 m at sharp turns; 0 = the paper's d_s exactly.",
+    )
     obstacle_margin: float | None = param(
         None, ge=0.0, doc=_preset("Obstacle margin d_obs, eqs. 6i-6j (2014: 2 m, 2015: 1 m).")
     )
@@ -113,16 +119,29 @@ class MPCParams(ParamSchema):
     check_tol: float = param(
         1e-3, gt=0.0, doc="Largest constraint violation (m) a roll-out may have to be accepted."
     )
+    constraints: Literal["elastic", "hard"] = param(
+        "elastic",
+        doc="Distance constraints (6h-6j): 'elastic' (L1-penalised slacks: every QP is "
+        "feasible; when no horizon keeps them the least-violating plan runs, so the robot "
+        "moves out of a margin it is in) or 'hard' (the 2014 code: stage-1 check, fallback).",
+    )
+    violation_penalty: float = param(
+        1e3,
+        gt=0.0,
+        doc="Cost per metre of violation of an elastic distance constraint (also the SQP "
+        "merit's penalty); must exceed the constraint multipliers to be exact.",
+    )
     stage1_tol: float = param(
         0.1,
         ge=0.0,
-        doc="Violation (m) of the constraints at stage 1, which the current state fixes, "
-        "beyond which every horizon is infeasible and the fallback runs.",
+        doc="constraints = 'hard' only: violation (m) of the constraints at stage 1, which the "
+        "current state fixes, beyond which every horizon is infeasible and the fallback runs.",
     )
     fallback: Literal["brake", "brake_turn"] = param(
         "brake",
-        doc="When every horizon is infeasible: 'brake' (max deceleration, no turn) or "
-        "'brake_turn' (also turn away from the nearest obstacle or the human).",
+        doc="When no plan is found (QP solver failure; 'hard': every horizon infeasible): "
+        "'brake' (max deceleration, no turn) or 'brake_turn' (also turn away from the "
+        "nearest obstacle or the human). Both turn away, and then move away, once stopped.",
     )
     warm_start: bool = param(True, doc="Start the SQP from the shifted previous solution.")
 
@@ -162,6 +181,10 @@ def fallback_action(
 ) -> np.ndarray:
     """Safe stop: the largest deceleration that keeps v >= 0, optionally turning away.
 
+    Once stopped (``v = 0``) it turns on the spot away from the nearest threat and, when
+    facing within 45 degrees of away, accelerates at half ``a_ub``: a fallback is never a
+    permanent stop.
+
     Parameters
     ----------
     robot : np.ndarray
@@ -178,11 +201,20 @@ def fallback_action(
     x, y, th, v = (float(c) for c in robot[:4])
     a = max(limits.accel[0], -max(v, 0.0) / dt)
     w = 0.0
-    if turn_away and threats is not None and len(threats):
+    stopped = v <= 1e-9
+    if (turn_away or stopped) and threats is not None and len(threats):
         d = threats - np.array([x, y])
         near = d[np.argmin(np.linalg.norm(d, axis=1))]
-        left = np.cos(th) * near[1] - np.sin(th) * near[0] > 0.0  # threat on the left
-        w = limits.turn_rate[0] if left else limits.turn_rate[1]
+        if stopped:
+            # a stop must not be absorbing: turn on the spot to face away from the nearest
+            # threat, and move off once facing (nearly) away
+            err = (np.arctan2(-near[1], -near[0]) - th + np.pi) % (2 * np.pi) - np.pi
+            w = float(np.clip(err / dt, *limits.turn_rate))
+            if abs(err) < np.pi / 4:
+                a = 0.5 * limits.accel[1]
+        else:
+            left = np.cos(th) * near[1] - np.sin(th) * near[0] > 0.0  # threat on the left
+            w = limits.turn_rate[0] if left else limits.turn_rate[1]
     return np.array([a, w])
 
 
@@ -190,9 +222,11 @@ class MPCPlanner(Planner):
     """Human-following MPC (paper eq. 6) solved by sequential QP with OSQP.
 
     Each control step: predicted human positions and speeds are resampled at the MPC
-    stages; the SQP solves horizon N; if infeasible the horizon shrinks (N-1, ..., 1); if
-    every horizon is infeasible the fallback brakes. ``Action.info`` reports ``horizon``,
-    ``fallback``, ``infeasible``, ``sqp_iters`` and ``cost``.
+    stages; the SQP solves horizon N with elastic distance constraints; if its plan violates
+    them the horizon shrinks (N-1, ..., 2); if none keeps them the least-violating plan of
+    horizon N runs (recovery: out of the margin first). The fallback (brake) runs only when
+    no QP is solved. ``Action.info`` reports ``horizon``, ``fallback``, ``infeasible``,
+    ``recovery``, ``violation`` (m), ``sqp_iters`` and ``cost``.
     """
 
     name: ClassVar[str] = "mpc"
@@ -253,6 +287,9 @@ class MPCPlanner(Planner):
             max_iters=p.max_sqp_iters,
             tol=p.sqp_tol,
             check_tol=p.check_tol,
+            penalty=p.violation_penalty,
+            elastic=p.constraints == "elastic",
+            safety_buffer=p.safety_buffer,
         )
 
     # -- control step -------------------------------------------------------------------
@@ -284,24 +321,39 @@ class MPCPlanner(Planner):
         return self.solve(t, prob)
 
     def solve(self, t: float, prob: Problem) -> Action:
-        """Shrinking-horizon SQP on ``prob``; fall back when no horizon is feasible."""
+        """Shrinking-horizon SQP on ``prob``; recover (elastic) or fall back when infeasible.
+
+        Horizons ``N, N-1, ...`` are tried until one keeps every distance constraint. With
+        elastic constraints horizon 1 (which constrains nothing the controls change) is not
+        tried: the least-violating plan of horizon ``N`` runs instead (``recovery``). The
+        fallback runs only when no plan exists at all.
+        """
         s = self._sqp.s
         N = s.horizon
-        if self._stage1_violation(prob) > self.params.stage1_tol:
+        elastic = s.elastic
+        if not elastic and self._stage1_violation(prob) > self.params.stage1_tol:
             return self._fallback(prob, iters=0)
         U0 = self._initial_controls(t)
         total = 0
-        for n in range(N, 0, -1):
+        best = None  # least-violating solved plan of the full horizon
+        last = 2 if elastic and N >= 2 else 1
+        for n in range(N, last - 1, -1):
             res = self._sqp.solve(prob, n, U0)
             total += res.iters
             if res.ok:
-                self._previous = (t, res.controls.copy())
-                self.last_plan = res.states[: n + 1].copy()
-                return Action(
-                    u=res.controls[0].copy(),
-                    info=self._info(n, 0, int(n < N), total, res.cost),
-                )
+                return self._accept(t, res, n, int(n < N), 0, total)
+            if n == N and np.isfinite(res.violation):
+                best = res
+                U0 = res.controls  # the shorter horizons start from the elastic plan
+        if best is not None:
+            return self._accept(t, best, N, 1, 1, total)
         return self._fallback(prob, iters=total)
+
+    def _accept(self, t, res, n, infeasible, recovery, iters) -> Action:
+        self._previous = (t, res.controls.copy())
+        self.last_plan = res.states[: n + 1].copy()
+        info = self._info(n, 0, infeasible, iters, res.cost, recovery, res.violation)
+        return Action(u=res.controls[0].copy(), info=info)
 
     def _fallback(self, prob: Problem, iters: int) -> Action:
         self._previous = None
@@ -318,11 +370,21 @@ class MPCPlanner(Planner):
         return Action(u=u, info=self._info(0, 1, 1, iters, np.nan))
 
     @staticmethod
-    def _info(horizon: int, fallback: int, infeasible: int, iters: int, cost: float) -> dict:
+    def _info(
+        horizon: int,
+        fallback: int,
+        infeasible: int,
+        iters: int,
+        cost: float,
+        recovery: int = 0,
+        violation: float = np.nan,
+    ) -> dict:
         return {
             "horizon": float(horizon),
             "fallback": float(fallback),
             "infeasible": float(infeasible),
+            "recovery": float(recovery),
+            "violation": float(violation),
             "sqp_iters": float(iters),
             "cost": float(cost),
         }
@@ -343,7 +405,7 @@ class MPCPlanner(Planner):
         s = self._sqp.s
         x, y, th, v = prob.state
         p1 = np.array([x + v * np.cos(th) * s.dt, y + v * np.sin(th) * s.dt])
-        worst = s.safety - float(np.linalg.norm(p1 - prob.human[1]))
+        worst = s.safety_row - float(np.linalg.norm(p1 - prob.human[1]))
         if self._shapes.count:
             _, _, gap = separation(self._shapes, prob.state[None, :2], p1[None])
             worst = max(worst, float(np.max(s.margin - gap)))

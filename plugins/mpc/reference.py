@@ -74,7 +74,7 @@ class IpoptReference:
                 cost += s.w_position * eps
             if i < 2:
                 continue  # stage 1 is fixed by the current state
-            opti.subject_to(d2 >= s.safety**2)  # (6h)
+            opti.subject_to(d2 >= s.safety_row**2)  # (6h), with the buffer
             if s.comfort == "hard":
                 opti.subject_to(opti.bounded(s.comfort_band[0] ** 2, d2, s.comfort_band[1] ** 2))
             elif s.comfort == "soft":

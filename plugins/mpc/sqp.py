@@ -5,7 +5,17 @@ Decision vector (multiple-shooting layout, stages ``i = 1..N``)::
     x = [a_0, w_0, ..., a_{N-1}, w_{N-1},            controls (6e, 6f)
          px_1, py_1, th_1, v_1, ..., v_N,            states (6b-6d)
          s_1..s_N   (objective "2015": epigraph of |.|)
-         r_1..r_N   (comfort "soft": band slacks)]
+         r_1..r_N   (comfort "soft": band slacks)
+         sh_1..sh_N, so_1..so_N]                     elastic slacks of (6h) and (6i, 6j)
+
+The distance rows are *elastic*: the safety rows of stage ``i`` share a slack ``sh_i >= 0``
+and the obstacle rows of stage ``i`` (way point ``i`` and the segment ending there, every
+obstacle) share ``so_i >= 0``, each with the cost ``penalty * slack`` (an exact L1 penalty:
+with a penalty above the constraint multipliers the QP's solution is the hard-constrained one
+whenever that exists). So the QP is always feasible, also when the current state already
+violates a constraint (inside a margin after zero-order hold between control steps, or a
+human walking into the safety zone); the solution then minimises the violation first, i.e.
+the robot moves out. ``elastic=False`` fixes the slacks at 0 (hard rows, the 2014 code).
 
 Each iteration linearises around the unicycle roll-out of the current controls (so every
 iterate is dynamically feasible), builds the QP values into the fixed pattern and solves it;
@@ -22,16 +32,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import Shapes, separation
+from .geometry import Shapes, separation, support
 from .qp import INF, Pattern, QPSolver
 from .scene import rollout
 
 __all__ = ["Problem", "SQPResult", "UnicycleSQP"]
 
 _MAX_HALVINGS = 4
-_RTOL = 1e-7  # stop when the merit improves by less than this, relative
+_RTOL = 1e-4  # stop when the merit gains less, relative (cost ~0.05 % above converged)
 _MU_MIN, _MU_MAX = 1e-6, 1e4  # range of the proximal (Levenberg-Marquardt) weight
-_PENALTY = 1e3  # merit penalty per metre of constraint violation
+
+
+_TILT = 0.2  # rad: rotation of the half-plane of an obstacle the human stands behind
+_COS_BEHIND = np.cos(np.radians(30.0))
+
+
+def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Support of obstacle ``k[j]`` along angle ``phi[j]`` for each ``j``."""
+    grid = np.zeros((shapes.count, len(phi)))
+    grid[k, np.arange(len(phi))] = phi
+    return support(shapes, grid)[k, np.arange(len(phi))]
 
 
 @dataclass(frozen=True)
@@ -76,6 +96,14 @@ class Settings:
     max_iters: int
     tol: float
     check_tol: float
+    penalty: float = 1e3
+    elastic: bool = True
+    safety_buffer: float = 0.0
+
+    @property
+    def safety_row(self) -> float:
+        """The distance the safety rows (6h) keep: ``d_s`` plus the estimate-error buffer."""
+        return self.safety + self.safety_buffer
 
 
 @dataclass
@@ -88,6 +116,7 @@ class SQPResult:
     iters: int
     cost: float
     reason: str = ""
+    violation: float = np.inf  # largest violation (m) of a distance constraint, stages 2..n
 
 
 class UnicycleSQP:
@@ -126,6 +155,8 @@ class UnicycleSQP:
         nv += N if s.objective == "2015" else 0
         self.i_slack = nv if s.comfort == "soft" else -1
         nv += N if s.comfort == "soft" else 0
+        self.i_soft = nv  # elastic slacks: safety sh_1..N, then obstacles so_1..N
+        nv += 2 * N
         self.nv = nv
 
         xi = self._xi
@@ -164,7 +195,7 @@ class UnicycleSQP:
                 r += 1
             return start
 
-        self.r_safe = point_rows()
+        self.r_safe = point_rows(lambda i: self.i_soft + i - 1)
         self.r_clo = self.r_chi = -1
         if s.comfort != "off":
             slack = (lambda i: self.i_slack + i - 1) if s.comfort == "soft" else None
@@ -173,12 +204,12 @@ class UnicycleSQP:
         k = self.shapes.count
         self.r_obs_pt = r  # k blocks of N rows
         for _ in range(k):
-            point_rows()
+            point_rows(lambda i: self.i_soft + N + i - 1)
         self.r_obs_seg = r  # k blocks of 2 (N - 1) rows: segment i = 1..N-1, ends i, i + 1
         for _ in range(k):
             for i in range(1, N):
-                for end in (i, i + 1):
-                    rows.extend([(r, xi(end, 0)), (r, xi(end, 1))])
+                for end in (i, i + 1):  # slack of stage i + 1, where the segment ends
+                    rows.extend([(r, xi(end, 0)), (r, xi(end, 1)), (r, self.i_soft + N + i)])
                     r += 1
         self.r_epi = -1
         if s.objective == "2015":
@@ -192,6 +223,9 @@ class UnicycleSQP:
             self.r_slack = r
             rows += [(r + i, self.i_slack + i) for i in range(N)]
             r += N
+        self.r_soft = r  # 0 <= sh_i, so_i (<= 0 when not elastic)
+        rows += [(r + j, self.i_soft + j) for j in range(2 * N)]
+        r += 2 * N
         self.m = r
         check = np.zeros(r, bool)
         check[self.r_v[0] : self.r_obs_seg + 2 * k * (N - 1)] = True
@@ -231,11 +265,12 @@ class UnicycleSQP:
         box = (rows >= self.r_u[0]) & (rows < self.r_v[1])
         vals[box] = 1.0
         if s.comfort == "soft":
-            sl = cols >= self.i_slack
+            sl = (cols >= self.i_slack) & (cols < self.i_slack + N)
             lo_block = (rows >= self.r_clo) & (rows < self.r_clo + N)
             vals[sl & lo_block] = 1.0
             vals[sl & ~lo_block & (rows < self.r_slack)] = -1.0
-            vals[rows >= self.r_slack] = 1.0
+            vals[(rows >= self.r_slack) & (rows < self.r_slack + N)] = 1.0
+        vals[(cols >= self.i_soft) & (cols < self.i_soft + 2 * N)] = 1.0  # elastic slacks
         if s.objective == "2015":
             vals[(cols >= self.i_eps) & (cols < self.i_eps + N)] = 1.0
         return vals
@@ -247,6 +282,7 @@ class UnicycleSQP:
         s = self.s
         U = self._feasible_controls(prob.state, np.array(controls, float))
         X = rollout(prob.state, U, s.dt)
+        self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         y = None
         iters = 0
         status = "solved"
@@ -255,6 +291,11 @@ class UnicycleSQP:
             P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X, mu)
             res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0, y0=y)
             status = res.status
+            if status == "infeasible" and s.elastic:
+                # the distance rows cannot all hold: free their slacks (exact L1 penalty)
+                self._make_elastic(q, up)
+                res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0)
+                status = res.status
             if status != "solved":
                 break
             y = res.y
@@ -266,7 +307,8 @@ class UnicycleSQP:
             for _ in range(_MAX_HALVINGS):
                 U_try = self._feasible_controls(prob.state, U + alpha * (U_qp - U))
                 X_try = rollout(prob.state, U_try, s.dt)
-                if self._merit(prob, n, U_try, X_try, lo, up) <= merit + 1e-12:
+                merit_try = self._merit(prob, n, U_try, X_try, lo, up)
+                if merit_try <= merit + 1e-12:
                     accepted = True
                     break
                 alpha *= 0.5
@@ -278,7 +320,7 @@ class UnicycleSQP:
             # Levenberg-Marquardt: trust the model more after a full step, less otherwise
             mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
             step = float(np.max(np.abs(U_try - U)))
-            gain = merit - self._merit(prob, n, U_try, X_try, lo, up)
+            gain = merit - merit_try
             U, X = U_try, X_try
             if step < s.tol or gain <= _RTOL * (1.0 + abs(merit)):
                 break
@@ -294,13 +336,70 @@ class UnicycleSQP:
         if worst > s.check_tol:
             worst = self.violation(prob, n, X)
         if worst > s.check_tol:
-            return SQPResult(False, U, X, iters, cost, f"constraint violated by {worst:.3g}")
-        return SQPResult(True, U, X, iters, cost)
+            reason = f"constraint violated by {worst:.3g}"
+            return SQPResult(False, U, X, iters, cost, reason, violation=worst)
+        return SQPResult(True, U, X, iters, cost, violation=max(worst, 0.0))
+
+    def _tilt_behind(self, normal, offset, gap, pos, human, heading) -> None:
+        """Tilt the way-point half-planes of obstacles the human stands behind (in place).
+
+        The closest-point normal makes the tangent half-plane perpendicular to the way to a
+        human straight behind the obstacle, and the objective's pull along the obstacle
+        vanishes there: the SQP would freeze in front of it. Where the direction to the
+        human is within 30 degrees of straight into the obstacle, the normal is rotated by
+        ``_TILT`` towards the human's side (the heading's side, else counter-clockwise, when
+        exactly behind). Any normal gives a valid half-plane (support function), so this
+        only makes the row push the robot round the obstacle.
+        """
+        N = len(pos)
+        n = normal[:, :N]
+        d = human[None] - pos[None]  # (1, N, 2) towards the human
+        dist = np.linalg.norm(d, axis=-1)
+        into = np.sum(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
+        if not into.any():
+            return
+        q = pos[None] - gap[:, :N, None] * n  # closest obstacle points
+        side = np.sign(n[..., 0] * (human[None, :, 1] - q[..., 1])
+                       - n[..., 1] * (human[None, :, 0] - q[..., 0]))  # fmt: skip
+        hs = np.sign(n[..., 0] * np.sin(heading) - n[..., 1] * np.cos(heading))
+        side = np.where(np.abs(side) > 0, side, np.where(np.abs(hs) > 0, hs, 1.0))
+        phi = np.arctan2(n[..., 1], n[..., 0]) + side * _TILT
+        k, i = np.nonzero(into)
+        normal[k, i] = np.column_stack([np.cos(phi[k, i]), np.sin(phi[k, i])])
+        offset[k, i] = _support_at(self._near_shapes, k, phi[k, i])
+
+    def _make_elastic(self, q: np.ndarray, up: np.ndarray) -> None:
+        """Free the slacks of the distance rows at the cost ``penalty`` per metre (in place).
+
+        Slacks are fixed at 0 (hard rows) unless the QP is infeasible: a large linear cost
+        on a free slack slows OSQP down, so the elastic QP is only solved when needed.
+        """
+        N = self.s.horizon
+        q[self.i_soft : self.i_soft + 2 * N] = self.s.penalty
+        up[self.r_soft : self.r_soft + 2 * N] = INF
+
+    def _reachable_obstacles(self, state: np.ndarray) -> tuple[np.ndarray, Shapes]:
+        """Obstacles some roll-out of the horizon can come within the margin (+ 0.5 m) of.
+
+        Every stage lies within ``dt (N v_0 + a_ub dt N (N - 1) / 2)`` of the current
+        position (v >= 0, a <= a_ub), so the rows of obstacles farther than that plus the
+        margin can never be active: they are left out (infinite bounds) for this solve.
+        """
+        s, N = self.s, self.s.horizon
+        if not self.shapes.count:
+            return np.zeros(0, int), self.shapes
+        v0 = max(float(state[3]), 0.0)
+        reach = s.dt * (N * v0 + max(s.accel[1], 0.0) * s.dt * N * (N - 1) / 2)
+        _, _, gap = separation(self.shapes, np.asarray(state[None, :2], float))
+        near = np.flatnonzero(gap[:, 0] <= reach + s.margin + s.backoff + 0.5)
+        if len(near) == self.shapes.count:
+            return near, self.shapes
+        return near, self.shapes.take(near)
 
     def _merit(self, prob, n, U, X, lo, up) -> float:
-        """Cost plus penalty times the violation of the current distance rows by a roll-out."""
+        """Cost plus ``penalty`` times the violation of the current distance rows (exact L1)."""
         viol = self._row_violation(U, X, lo, up, np.sum)
-        return self.cost(prob, n, U, X) + _PENALTY * viol
+        return self.cost(prob, n, U, X) + self.s.penalty * viol
 
     def _row_violation(self, U, X, lo, up, reduce) -> float:
         """Violation of the distance rows (as last built) by the roll-out ``X``."""
@@ -356,6 +455,7 @@ class UnicycleSQP:
         if s.comfort == "soft":
             Pd[self.i_slack : self.i_slack + N] = 1e-9
             q[self.i_slack : self.i_slack + N] = s.comfort_penalty * active
+        Pd[self.i_soft : self.i_soft + 2 * N] = 1e-9
 
         vals = self._consts.copy()
         lo = np.full(self.m, -INF)
@@ -380,6 +480,8 @@ class UnicycleSQP:
         lo[a0 + 1 : a1 : 2], up[a0 + 1 : a1 : 2] = s.turn_rate
         v0, v1 = self.r_v
         lo[v0:v1] = np.where(active, 0.0, -INF)
+        lo[self.r_soft : self.r_soft + 2 * N] = 0.0
+        up[self.r_soft : self.r_soft + 2 * N] = 0.0  # hard; see _make_elastic
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
         rel = pos - H[1:]
@@ -388,7 +490,7 @@ class UnicycleSQP:
         away = np.where(dist[:, None] > 1e-9, rel / np.maximum(dist, 1e-9)[:, None], heading)
         nh = np.sum(away * H[1:], axis=1)
         self._point_rows(
-            vals, lo, self.r_safe, away, np.where(cons, s.safety + s.backoff + nh, -INF)
+            vals, lo, self.r_safe, away, np.where(cons, s.safety_row + s.backoff + nh, -INF)
         )
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
@@ -398,24 +500,27 @@ class UnicycleSQP:
                 lo[self.r_slack : self.r_slack + N] = 0.0
 
         # obstacles: way points (6i) and segments between way points (6j)
-        k = self.shapes.count
-        if k:
+        near = self._near
+        if len(near):
             a = np.vstack([pos, pos[:-1]])
             b = np.vstack([pos, pos[1:]])
-            normal, offset, _ = separation(self.shapes, a, b)
+            normal, offset, gap = separation(self._near_shapes, a, b)
+            self._tilt_behind(normal, offset, gap, pos, H[1:], X[1:, 2])
             need = offset + s.margin + s.backoff
-            for j in range(k):
-                r0 = self.r_obs_pt + j * N
-                self._point_rows(vals, lo, r0, normal[j, :N], np.where(cons, need[j, :N], -INF))
-                r0 = self.r_obs_seg + j * 2 * (N - 1)
+            # way points (6i): rows r_obs_pt + j N + (i - 1)
+            rows = (self.r_obs_pt + near[:, None] * N + np.arange(N)).ravel()
+            val = np.where(cons, need[:, :N], -INF).ravel()
+            self._rows_at(vals, lo, rows, normal[:, :N].reshape(-1, 2), val)
+            # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
+            if N > 1:
                 seg_on = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
-                nrm = np.repeat(normal[j, N:], 2, axis=0)
-                req = np.repeat(np.where(seg_on, need[j, N:], -INF), 2)
+                nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
+                req = np.repeat(np.where(seg_on, need[:, N:], -INF), 2, axis=1)
                 # the segment's first end at stage 1 is fixed: keep what it already has
-                if N > 1:
-                    have = float(nrm[0] @ pos[0])
-                    req[0] = min(req[0], have - s.backoff)
-                self._point_rows(vals, lo, r0, nrm, req)
+                have = nrm[:, 0] @ pos[0]
+                req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
+                rows = self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))
+                self._rows_at(vals, lo, rows.ravel(), nrm.reshape(-1, 2), req.ravel())
 
         if s.objective == "2015":
             e = dist**2 - s.comfort_distance**2
@@ -441,6 +546,13 @@ class UnicycleSQP:
         vals[idx] = normal[:, 0]
         vals[idx + 1] = normal[:, 1]
         bound[r0 : r0 + m] = value
+
+    def _rows_at(self, vals, bound, rows, normal, value):
+        """Like :meth:`_point_rows` for arbitrary row indices ``rows``."""
+        idx = self._row_first_slot[rows]
+        vals[idx] = normal[:, 0]
+        vals[idx + 1] = normal[:, 1]
+        bound[rows] = value
 
     def _epi_rows(self, vals, r0, g):
         idx = self._row_first_slot[r0 : r0 + len(g)]
@@ -487,7 +599,7 @@ class UnicycleSQP:
         worst = 0.0
         if n >= 2:
             d = np.linalg.norm(X[2 : n + 1, :2] - prob.human[2 : n + 1], axis=1)
-            worst = max(worst, float(np.max(s.safety - d)))
+            worst = max(worst, float(np.max(s.safety_row - d)))
             if s.comfort == "hard":
                 worst = max(worst, float(np.max(s.comfort_band[0] - d)))
                 worst = max(worst, float(np.max(d - s.comfort_band[1])))

@@ -99,3 +99,37 @@ def test_picklable():
     clone = pickle.loads(pickle.dumps(g))
     args = (0.0, np.array([0.0, 0.0, 0.0, 2.0]), walking([12.0, 0.0], [1.5, 0.0]), None)
     np.testing.assert_array_equal(g.plan(*args).u, clone.plan(*args).u)
+
+
+def test_slides_along_an_obstacle_between_it_and_the_human():
+    """Human behind a disc: the guard takes the nearest admissible (tangential) turn."""
+    from hristudy.plugins.mpc.scene import rollout
+
+    disc = Ball(np.array([10.0, 0.0]), 1.5)
+    g = make(disc)
+    robot = np.array([4.0, 0.3, 0.0, 1.5])
+    human = np.array([18.0, 0.0])
+    for _ in range(40):  # the prediction says "walking at 1 m/s" (greedy matches speeds)
+        u = g.plan(0.0, robot, walking(human, [0.0, 1.0]), None).u
+        nxt = rollout(robot, u[None], 0.5)[1]
+        for lam in np.linspace(0.0, 1.0, 11):
+            p = (1 - lam) * robot[:2] + lam * nxt[:2]
+            assert np.linalg.norm(p - disc.center) - disc.radius >= 2.0 - 1e-6
+        robot = nxt
+    assert np.linalg.norm(robot[:2] - human) < 3.0  # round the disc and at the human
+
+
+def test_a_stop_inside_the_margin_is_not_permanent():
+    """Stopped at 1.85 m from the circle (margin 2) facing it: turn away, then go round."""
+    from hristudy.plugins.mpc.scene import rollout
+
+    disc = Ball(np.array([73.3, 13.3]), 3.33)
+    g = make(disc)
+    robot = np.array([70.6, 8.85, np.arctan2(4.45, 2.7), 0.0])  # facing the centre
+    human = np.array([78.0, 14.0])
+    start = np.linalg.norm(robot[:2] - disc.center) - disc.radius
+    for _ in range(30):
+        u = g.plan(0.0, robot, walking(human, [0.0, 1.0]), None).u
+        robot = rollout(robot, u[None], 0.5)[1]
+        assert np.linalg.norm(robot[:2] - disc.center) - disc.radius >= start - 1e-6
+    assert np.linalg.norm(robot[:2] - human) < 4.0

@@ -177,8 +177,16 @@ def test_mpc_matches_ipopt_within_three_percent(objective):
 
 
 def test_horizon_shrinks_when_the_full_horizon_is_infeasible():
+    # a human running at the robot: stage 5 cannot keep d_s, stages 2..4 can
+    mpc = planner(make_world())
+    robot = np.array([0.0, 0.0, 0.0, 1.0])
+    pred = straight_prediction(0.0, np.array([16.0, 0.0]), np.array([-6.0, 0.0]))
+    act = mpc.plan(0.0, robot, pred, None)
+    assert act.info["infeasible"] == 1.0 and act.info["fallback"] == 0.0
+    assert act.info["recovery"] == 0.0 and 2 <= act.info["horizon"] < 5
+    # the 2014 code's hard constraints shrink the horizon of this scene down to 1
     world = make_world(Ball(np.array([10.0, 0.0]), 1.0))
-    mpc = planner(world)
+    mpc = planner(world, constraints="hard")
     robot = np.array([0.0, 0.0, 0.0, 8.0])  # too fast to stop or turn before the margin
     pred = straight_prediction(0.0, np.array([0.0, 30.0]), np.zeros(2))
     act = mpc.plan(0.0, robot, pred, None)
@@ -186,10 +194,26 @@ def test_horizon_shrinks_when_the_full_horizon_is_infeasible():
     assert 1 <= act.info["horizon"] < 5
 
 
+def test_elastic_recovery_when_no_horizon_keeps_the_margin():
+    world = make_world(Ball(np.array([10.0, 0.0]), 1.0))
+    mpc = planner(world)
+    robot = np.array([0.0, 0.0, 0.0, 8.0])  # too fast to stop or turn before the margin
+    pred = straight_prediction(0.0, np.array([0.0, 30.0]), np.zeros(2))
+    act = mpc.plan(0.0, robot, pred, None)
+    info = act.info
+    assert info["infeasible"] == 1.0 and info["recovery"] == 1.0 and info["fallback"] == 0.0
+    assert info["horizon"] == 5 and info["violation"] > 0.0
+    # the least-violating plan swerves round the disc (human to the left) without touching it
+    X = mpc.last_plan
+    assert act.u[1] == pytest.approx(np.pi / 6)
+    for i in range(len(X) - 1):
+        assert dense_segment_distance(world.obstacles[0], X[i, :2], X[i + 1, :2]) > 0.5
+
+
 @pytest.mark.parametrize("mode", ["brake", "brake_turn"])
 def test_fallback_brakes_when_every_horizon_is_infeasible(mode):
     world = make_world(Ball(np.array([10.0, 0.5]), 1.0))
-    mpc = planner(world, fallback=mode)
+    mpc = planner(world, fallback=mode, constraints="hard")
     robot = np.array([6.0, 0.0, 0.0, 4.0])  # stage 1 (fixed) is already inside the margin
     pred = straight_prediction(0.0, np.array([0.0, 30.0]), np.zeros(2))
     act = mpc.plan(0.0, robot, pred, None)
@@ -200,6 +224,55 @@ def test_fallback_brakes_when_every_horizon_is_infeasible(mode):
         assert act.u[1] == 0.0
     else:
         assert act.u[1] == pytest.approx(-np.pi / 6)  # obstacle to the left: turn right
+
+
+def test_fallback_once_stopped_turns_and_moves_away():
+    from hristudy.plugins.mpc.planner import fallback_action
+    from hristudy.plugins.mpc.scene import Limits
+
+    lim = Limits((-3.0, 1.0), (-np.pi / 6, np.pi / 6), 0.0, 0.0)
+    threat = np.array([[1.0, 0.2]])  # ahead, slightly left
+    u = fallback_action(np.array([0.0, 0.0, 0.0, 0.0]), lim, 0.5, threats=threat)
+    assert u[0] == 0.0 and u[1] == pytest.approx(-np.pi / 6)  # turn right, away from it
+    u = fallback_action(np.array([0.0, 0.0, np.pi, 0.0]), lim, 0.5, threats=threat)
+    assert u[0] > 0.0  # already facing away: drive off
+
+
+def test_stopped_inside_the_margin_recovers_instead_of_deadlocking():
+    """The study's deadlock: stopped at 1.85 m from the circle (margin 2), human beyond it."""
+    world = make_world(DISC)
+    mpc = planner(world)
+    robot = np.array([70.6, 8.85, 0.3, 0.0])  # clearance 5.18 - 3.33 = 1.85 < 2
+    h, hv = np.array([76.0, 8.8]), np.array([1.0, 1.0])
+    infos = []
+    for k in range(16):
+        t = 0.5 * k
+        act = mpc.plan(t, robot, straight_prediction(t, h, hv), None)
+        infos.append(act.info)
+        robot = rollout(robot, act.u[None], 0.5)[1]
+        h = h + 0.5 * hv
+        assert point_distance(DISC, robot[:2]) > 1.5  # never closer than it started (- ZOH)
+    assert infos[0]["fallback"] == 0.0
+    assert sum(i["fallback"] for i in infos) == 0
+    assert point_distance(DISC, robot[:2]) >= 2.0 - TOL  # out of the margin again
+    assert robot[3] > 0.5 and np.linalg.norm(robot[:2] - h) < 6.0  # and following
+
+
+def test_slides_round_an_obstacle_with_the_human_directly_behind_it():
+    """Human standing straight behind the disc: the half-plane must not freeze the robot."""
+    disc = Ball(np.array([10.0, 0.0]), 1.0)
+    mpc = planner(make_world(disc))
+    robot = np.array([4.0, 0.0, 0.0, 1.0])
+    h = np.array([16.0, 0.0])
+    for k in range(40):
+        t = 0.5 * k
+        act = mpc.plan(t, robot, straight_prediction(t, h, np.zeros(2)), None)
+        assert act.info["fallback"] == 0.0
+        nxt = rollout(robot, act.u[None], 0.5)[1]
+        for lam in np.linspace(0.0, 1.0, 11):
+            assert point_distance(disc, (1 - lam) * robot[:2] + lam * nxt[:2]) >= 2.0 - TOL
+        robot = nxt
+    assert np.linalg.norm(robot[:2] - h) < 3.0  # got round and reached the human
 
 
 # -- warm start, solvers, parameters, pickling -----------------------------------------------
