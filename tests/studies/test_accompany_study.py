@@ -44,7 +44,7 @@ def test_reduced_study_runs_and_reports(tmp_path):
         "duration",
     ):
         assert table[column].notna().all(), column
-    assert (table.collision_count == 0).all()
+    assert (table.obstacle_contact_count == 0).all()
     summary = (tmp_path / "run" / "summary.txt").read_text()
     assert "Claim 3 blanks" in summary and "Failed sessions" not in summary
     plots = {p.name for p in (tmp_path / "run" / "plots").iterdir()}
@@ -54,7 +54,10 @@ def test_reduced_study_runs_and_reports(tmp_path):
 @pytest.mark.slow
 def test_full_study_reproduces_the_claims(tmp_path):
     table = _run(tmp_path / "run")
-    assert (table.collision_count == 0).all()
+    # No robot ever touches an obstacle; the greedy robot, further back, never touches the
+    # human (MPC contacts at the sharp turn at destination 4: docs/replications/accompany.md).
+    assert (table.obstacle_contact_count == 0).all()
+    assert (table.loc[table.planner == "greedy", "human_contact_count"] == 0).all()
     # Claim 1: IMM tracks better at turns than the single-model KF.
     turning = _cell_means(table, "est_pos_rmse_turning", "estimator", predictor="cv")
     assert (turning["imm"] < turning["kf"]).mean() >= 0.75
