@@ -14,6 +14,7 @@ Run: ``.venv/bin/python bench/bench_framework.py``.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from hristudy_toy.plugin import Follow, ToyExtrapolate, ToyKalman, Walker
@@ -118,6 +119,27 @@ def _session_ms(plugins, length: float) -> float:
     return (time.perf_counter() - start) / 20 * 1e3
 
 
+def _spin(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def machine_speedup(tasks: int = 8, n: int = 2_000_000) -> float:
+    """The anchor: speed-up of a pure-Python loop on a 2-process pool on this machine now."""
+    start = time.perf_counter()
+    for _ in range(tasks):
+        _spin(n)
+    one = time.perf_counter() - start
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_spin, [n] * 2))  # start the workers
+        start = time.perf_counter()
+        list(pool.map(_spin, [n] * tasks))
+        two = time.perf_counter() - start
+    return one / two
+
+
 def throughput(count: int = 400, target_ms: float = 10.0) -> None:
     """Sessions per second with 1 and 2 workers, for sessions of about ``target_ms``."""
     plugins = load_plugins()
@@ -130,9 +152,11 @@ def throughput(count: int = 400, target_ms: float = 10.0) -> None:
         start = time.perf_counter()
         n = sum(1 for _ in execute(plan.sessions, plugins, PluginConfig(), ExecutorConfig(workers)))
         rates[workers] = n / (time.perf_counter() - start)
+    anchor = machine_speedup()
     print(
         f"{count} sessions of {1000 / rates[1]:.1f} ms: 1 worker {rates[1]:.0f}/s, "
-        f"2 workers {rates[2]:.0f}/s, speed-up {rates[2] / rates[1]:.2f}x (goal >= 1.8x)"
+        f"2 workers {rates[2]:.0f}/s, speed-up {rates[2] / rates[1]:.2f}x (goal >= 1.8x); "
+        f"a pure-Python loop on 2 processes here and now: {anchor:.2f}x"
     )
 
 

@@ -8,11 +8,11 @@ specification, so every executor produces the same results.
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from functools import lru_cache
 
 from threadpoolctl import threadpool_limits
 
@@ -70,6 +70,7 @@ def execute(
             for spec in sessions:
                 yield spec, run_session(spec, plugins)
     else:
+        _PLUGINS.setdefault(plugin_config, plugins)
         yield from _pool(sessions, plugin_config, workers, config.chunk)
 
 
@@ -78,10 +79,15 @@ def _chunks(sessions: Sequence[SessionSpec], workers: int, chunk: int | None) ->
     return [list(sessions[i : i + size]) for i in range(0, len(sessions), size)]
 
 
-@lru_cache(maxsize=4)
+# One plugin manager per process and configuration. The main process puts its own in before
+# starting a pool, so forked workers inherit it instead of importing and scanning again.
+_PLUGINS: dict[PluginConfig, Plugins] = {}
+
+
 def _worker_plugins(config: PluginConfig) -> Plugins:
-    # One plugin manager per worker process and configuration, built on first use.
-    return load_plugins(autoload=config.autoload, extra=config.extra)
+    if config not in _PLUGINS:
+        _PLUGINS[config] = load_plugins(autoload=config.autoload, extra=config.extra)
+    return _PLUGINS[config]
 
 
 def _run_chunk(chunk: list[SessionSpec], config: PluginConfig) -> list[SessionResult]:
@@ -94,6 +100,9 @@ def _run_chunk(chunk: list[SessionSpec], config: PluginConfig) -> list[SessionRe
 def _pool(
     sessions: Sequence[SessionSpec], plugin_config: PluginConfig, workers: int, chunk: int | None
 ) -> Iterator[tuple[SessionSpec, SessionResult]]:
+    # Objects that exist before the fork are never collected in the workers: freezing them
+    # keeps the workers' garbage collector from touching (and so copying) the parent's heap.
+    gc.freeze()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending = {
             pool.submit(_run_chunk, part, plugin_config): part
@@ -108,6 +117,7 @@ def _pool(
         finally:
             for future in pending:
                 future.cancel()
+            gc.unfreeze()
 
 
 def _dask(
