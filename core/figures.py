@@ -163,7 +163,9 @@ def _series(spec: SeriesPlot, rows: pd.DataFrame, load: LoadSeries, path: Path) 
             t, v = select(load(file), spec.series)
             if v.ndim > 1 and v.shape[1] != 1:
                 raise ValueError(f"{spec.series!r} has {v.shape[1]} columns: pick one, 'key:i'")
-            curves.append((t, v.reshape(len(v))))
+            v = v.reshape(len(v))
+            finite = np.isfinite(v)  # sparse series (e.g. one value per prediction) are NaN between
+            curves.append((t[finite], v[finite]))
         grid = max((c[0] for c in curves), key=len)
         block = np.array([np.interp(grid, t, v, right=np.nan) for t, v in curves])
         with warnings.catch_warnings():

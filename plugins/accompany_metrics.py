@@ -32,6 +32,7 @@ __all__ = [
     "Collisions",
     "Duration",
     "EstimationError",
+    "ModeProbability",
     "PathLength",
     "PredictionError",
     "Proxemics",
@@ -195,6 +196,40 @@ class EstimationError(Metric):
             k, e_pos, e_vel = errs
             pos[k], vel[k] = e_pos, e_vel
         return {"est_pos_error": pos, "est_vel_error": vel}
+
+
+class ModeParams(_Warmup):
+    mode: str = param("turn", doc="Name of the estimator mode whose probability is reported.")
+
+
+class ModeProbability(Metric):
+    """Probability of one estimator mode on turning and straight samples (the paper's Fig. 5).
+
+    The paper shows the turn-model probability rising during turns; this metric condenses
+    that figure: the mean probability of ``mode`` over estimates whose truth sample has the
+    ``turning`` flag, over the others, and their difference.
+    """
+
+    name: ClassVar[str] = "mode_probability"
+    doc: ClassVar[str] = (
+        "Fig. 5: mode_prob_turning, mode_prob_straight, mode_prob_difference (mean "
+        "probability of the named mode; NaN without a multiple-model estimator)."
+    )
+    Params: ClassVar[type[ParamSchema]] = ModeParams
+
+    def compute(self, record: EpisodeRecord) -> Mapping[str, float]:
+        """Return the three columns."""
+        columns = ("mode_prob_turning", "mode_prob_straight", "mode_prob_difference")
+        turning = _turning(record)
+        probs = record.est_mode_probs
+        if probs is None or turning is None or self.params.mode not in record.mode_names:
+            return dict.fromkeys(columns, NAN)
+        p = probs[:, record.mode_names.index(self.params.mode)]
+        k, ok = _truth_index(record, record.est_t)
+        ok &= record.est_t >= self.params.warmup - 1e-9
+        on, off = p[ok & turning[k]], p[ok & ~turning[k]]
+        values = (_mean(on), _mean(off), _mean(on) - _mean(off))
+        return dict(zip(columns, values, strict=True))
 
 
 class PredictionParams(_Warmup):
@@ -495,6 +530,7 @@ class RobotJerk(Metric):
 METRICS: tuple[type[Metric], ...] = (
     Duration,
     EstimationError,
+    ModeProbability,
     PredictionError,
     Accompany,
     Collisions,

@@ -298,3 +298,23 @@ def test_all_metrics_on_a_scheduler_episode():
     assert math.isnan(am.EstimationError().compute(rec)["est_pos_rmse"])
     assert am.Duration().compute(rec)["duration"] == pytest.approx(30.0)
     assert am.Collisions().compute(rec)["min_obstacle_clearance"] > 0
+
+
+def test_mode_probability_on_turning_and_straight_samples():
+    import dataclasses
+
+    t, h, r, _ = walking()
+    turning = (t >= 5.0).astype(float)  # the second half of the walk is "turning"
+    est_t = t[::2]
+    rec = make_record(
+        t, h, r, extra={"turning": turning}, est_t=est_t, est_mean=np.zeros((len(est_t), 4))
+    )
+    probs = np.where(est_t[:, None] >= 5.0, [0.2, 0.8], [0.7, 0.3])
+    rec = dataclasses.replace(rec, est_mode_probs=probs, mode_names=("cv", "turn"))
+    out = am.ModeProbability().compute(rec)
+    assert out["mode_prob_turning"] == pytest.approx(0.8)
+    assert out["mode_prob_straight"] == pytest.approx(0.3)
+    assert out["mode_prob_difference"] == pytest.approx(0.5)
+    assert am.ModeProbability(mode="cv").compute(rec)["mode_prob_turning"] == pytest.approx(0.2)
+    without = am.ModeProbability().compute(make_record(t, h, r, extra={"turning": turning}))
+    assert all(math.isnan(v) for v in without.values())
