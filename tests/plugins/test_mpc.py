@@ -311,6 +311,21 @@ def test_qpsolvers_path_gives_the_direct_osqp_answer():
     assert a.info["cost"] == pytest.approx(b.info["cost"], rel=1e-3)
 
 
+def test_another_qpsolvers_solver_gives_the_same_plan():
+    pytest.importorskip("clarabel")
+    world = make_world(SEMI, DISC)
+    direct = planner(world)
+    other = MPCPlanner(solver="clarabel")
+    other.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    robot = np.array([68.0, 6.0, 0.3, 1.5])
+    a = direct.plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+    b = other.plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+    assert not other._sqp.qp.direct
+    np.testing.assert_allclose(a.u, b.u, atol=5e-3)
+    assert a.info["cost"] == pytest.approx(b.info["cost"], rel=5e-3)
+
+
 @pytest.mark.parametrize(
     ("params", "name"),
     [
