@@ -132,57 +132,152 @@ class EpisodeRecord:
         return out
 
 
-class Recorder:
-    """Collects an episode's samples in lists; :meth:`finish` stacks them once."""
+class _Samples:
+    """One recorded quantity, written row by row into a preallocated array.
 
-    def __init__(self) -> None:
-        self.truths: list[Truth] = []
-        self.readings: list[tuple[Observation, float]] = []
-        self.estimates: list[Estimate] = []
-        self.actions: list[tuple[float, Action]] = []
-        self.predictions: list[Prediction] = []
+    Copying each sample into a buffer (instead of keeping the per-step objects alive) keeps
+    the episode loop's memory flat; ``None`` samples become NaN rows.
+    """
+
+    __slots__ = ("capacity", "data", "missing", "n")
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self.data: np.ndarray | None = None
+        self.missing: list[int] = []
+        self.n = 0
+
+    def add(self, value: Any) -> None:
+        if value is None:
+            self.missing.append(self.n)
+        else:
+            if self.data is None:
+                value = np.asarray(value, dtype=float)
+                self.data = np.empty((self.capacity, *value.shape))
+            self.data[self.n] = value
+        self.n += 1
+
+    def array(self, row_shape: tuple[int, ...] = ()) -> np.ndarray:
+        """The rows recorded so far (NaN where a sample was None)."""
+        if self.data is None:
+            return np.full((self.n, *row_shape), np.nan)
+        out = self.data[: self.n]
+        if self.missing:
+            out[self.missing] = np.nan
+        return out
+
+    def complete(self) -> np.ndarray | None:
+        """The rows, or None when any sample was None (or none was recorded)."""
+        return None if self.missing or self.data is None else self.data[: self.n]
+
+
+class Recorder:
+    """Collects an episode's samples into buffers sized for the episode.
+
+    Parameters
+    ----------
+    steps, readings, controls : int
+        Upper bounds of the numbers of simulator steps, readings and control steps.
+    """
+
+    def __init__(self, steps: int, readings: int, controls: int) -> None:
+        self.t: list[float] = []
+        self.human, self.robot = _Samples(steps), _Samples(steps)
+        self.collision: list[bool] = []
+        self.extra: dict[str, _Samples] = {}
+        self.done = False
+        self.reading_t: list[float] = []
+        self.reading_arrival: list[float] = []
+        self.reading_z = _Samples(readings)
+        self.est_t: list[float] = []
+        self.est_mean, self.est_cov = _Samples(readings), _Samples(readings)
+        self.est_modes = _Samples(readings)
+        self.first_estimate: Estimate | None = None
+        self.ctrl_t: list[float] = []
+        self.action = _Samples(controls)
+        self.info: list[Mapping[str, float]] = []
+        self.pred_t: list[float] = []
+        self.pred_dt: list[float] = []
+        self.pred_mean, self.pred_cov = _Samples(controls), _Samples(controls)
+        self.goal_probs = _Samples(controls)
+        self._steps = steps
+
+    def add_truth(self, truth: Truth) -> None:
+        """Record one simulator step's ground truth."""
+        self.t.append(truth.t)
+        self.human.add(truth.human)
+        self.robot.add(truth.robot)
+        self.collision.append(truth.collision)
+        self.done = truth.done
+        for key, value in truth.extra.items():
+            samples = self.extra.get(key)
+            if samples is None:
+                samples = self.extra[key] = _Samples(self._steps)
+            samples.add(value)
+
+    def add_reading(self, observation: Observation, arrival: float) -> None:
+        """Record a reading delivered to the estimator at ``arrival``."""
+        self.reading_t.append(observation.t)
+        self.reading_z.add(observation.z)
+        self.reading_arrival.append(arrival)
+
+    def add_estimate(self, estimate: Estimate) -> None:
+        """Record an estimate."""
+        if self.first_estimate is None:
+            self.first_estimate = estimate
+        self.est_t.append(estimate.t)
+        self.est_mean.add(estimate.mean)
+        self.est_cov.add(estimate.cov)
+        self.est_modes.add(estimate.mode_probs)
+
+    def add_prediction(self, prediction: Prediction) -> None:
+        """Record a prediction."""
+        self.pred_t.append(prediction.t)
+        self.pred_dt.append(prediction.dt)
+        self.pred_mean.add(prediction.mean)
+        self.pred_cov.add(prediction.cov)
+        self.goal_probs.add(prediction.goal_probs)
+
+    def add_action(self, t: float, action: Action) -> None:
+        """Record the action in force after control step ``t``."""
+        self.ctrl_t.append(t)
+        self.action.add(action.u)
+        self.info.append(action.info)
 
     def finish(self, world: World, participant: Participant) -> EpisodeRecord:
-        """Stack the samples into an :class:`EpisodeRecord`."""
-        truths = self.truths
-        extra_keys = truths[0].extra.keys() if truths else ()
-        extra = {k: np.asarray([tr.extra[k] for tr in truths]) for k in extra_keys}
-        dz = next((o.z.shape[0] for o, _ in self.readings if o.z is not None), 0)
-        nan_row = np.full(dz, np.nan)
-        est = self.estimates
-        n = est[0].mean.shape[0] if est else 0
-        has_modes = bool(est) and est[0].mode_probs is not None
-        preds = self.predictions
-        info_keys = sorted({k for _, a in self.actions for k in a.info})
+        """The recorded episode as an :class:`EpisodeRecord`."""
+        first = self.first_estimate
+        n = first.mean.shape[0] if first is not None else 0
+        info_keys = sorted({k for info in self.info for k in info})
         return EpisodeRecord(
-            t=np.array([tr.t for tr in truths]),
-            human=_stack([tr.human for tr in truths], (0, 0)),
-            robot=_stack([tr.robot for tr in truths], (0, 0)),
-            collision=np.array([tr.collision for tr in truths], dtype=bool),
-            extra=extra,
-            reading_t=np.array([o.t for o, _ in self.readings]),
-            reading_z=_stack([nan_row if o.z is None else o.z for o, _ in self.readings], (0, dz)),
-            reading_arrival=np.array([arrival for _, arrival in self.readings]),
-            est_t=np.array([e.t for e in est]),
-            est_mean=_stack([e.mean for e in est], (0, n)),
-            est_cov=_stack([e.cov for e in est], (0, n, n)),
-            est_mode_probs=np.array([e.mode_probs for e in est]) if has_modes else None,
-            est_labels=est[0].labels if est else (),
-            mode_names=est[0].mode_names if est else (),
-            ctrl_t=np.array([t for t, _ in self.actions]),
-            action=_stack([a.u for _, a in self.actions], (0, 0)),
+            t=np.array(self.t),
+            human=self.human.array((0,)),
+            robot=self.robot.array((0,)),
+            collision=np.array(self.collision, dtype=bool),
+            extra={k: v.array() for k, v in self.extra.items()},
+            reading_t=np.array(self.reading_t),
+            reading_z=self.reading_z.array((0,)),
+            reading_arrival=np.array(self.reading_arrival),
+            est_t=np.array(self.est_t),
+            est_mean=self.est_mean.array((n,)),
+            est_cov=self.est_cov.array((n, n)),
+            est_mode_probs=self.est_modes.complete(),
+            est_labels=first.labels if first is not None else (),
+            mode_names=first.mode_names if first is not None else (),
+            ctrl_t=np.array(self.ctrl_t),
+            action=self.action.array((0,)),
             action_info={
-                k: np.array([a.info.get(k, np.nan) for _, a in self.actions], dtype=float)
+                k: np.array([info.get(k, np.nan) for info in self.info], dtype=float)
                 for k in info_keys
             },
-            pred_t=np.array([p.t for p in preds]),
-            pred_dt=np.array([p.dt for p in preds]),
-            pred_mean=_stack_optional([p.mean for p in preds]),
-            pred_cov=_stack_optional([p.cov for p in preds]),
-            goal_probs=_stack_optional([p.goal_probs for p in preds]),
+            pred_t=np.array(self.pred_t),
+            pred_dt=np.array(self.pred_dt),
+            pred_mean=self.pred_mean.complete(),
+            pred_cov=self.pred_cov.complete(),
+            goal_probs=self.goal_probs.complete(),
             world=world,
             participant=participant,
-            done=bool(truths and truths[-1].done),
+            done=self.done,
         )
 
 
@@ -203,14 +298,3 @@ def _shape(obstacle: Ball | Sector | Polygon) -> dict[str, Any]:
             "end": float(obstacle.end),
         }
     return {"kind": "polygon", "vertices": np.asarray(obstacle.vertices, float).tolist()}
-
-
-def _stack(items: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:
-    # np.array on a list of equal-shape arrays is several times faster than np.stack
-    return np.array(items) if items else np.zeros(empty_shape)
-
-
-def _stack_optional(items: list[Any]) -> np.ndarray | None:
-    if not items or any(i is None for i in items):
-        return None
-    return np.array(items)

@@ -103,7 +103,11 @@ def run_episode(
     control_period = 1.0 / schedule.control_rate
     dropout = schedule.dropout
     latency = schedule.latency
-    rec = Recorder()
+    rec = Recorder(
+        steps=n_steps + 1,
+        readings=int(schedule.max_time * schedule.sensor_rate) + 2,
+        controls=int(schedule.max_time * schedule.control_rate) + 2,
+    )
     pending: deque[tuple[float, Observation]] = deque()
     action = simulator.idle_action()
     estimate: Estimate | None = None
@@ -113,18 +117,20 @@ def run_episode(
     # Bound methods and lists in locals: this loop is the framework's hot path.
     measure, step, get_truth = simulator.measure, simulator.step, simulator.truth
     update = estimator.update if estimator is not None else None
-    observe = predictor.observe if predictor is not None else None
+    # Predictor.observe is an optional hook: skip the call when it is not overridden.
+    overridden = predictor is not None and type(predictor).observe is not Predictor.observe
+    observe = predictor.observe if overridden else None
     predict = predictor.predict if predictor is not None else None
     plan = planner.plan
-    truths, readings, estimates = rec.truths, rec.readings, rec.estimates
-    actions, predictions = rec.actions, rec.predictions
+    add_truth, add_reading, add_estimate = rec.add_truth, rec.add_reading, rec.add_estimate
+    add_action, add_prediction = rec.add_action, rec.add_prediction
     dropout_rng = streams.dropout
     next_reading = next_control = 0.0
 
     truth = get_truth()
     for i in range(n_steps + 1):
         t = i * dt
-        truths.append(truth)
+        add_truth(truth)
         if truth.done or i == n_steps:
             break
         if t + _EPS >= next_reading:
@@ -136,10 +142,10 @@ def run_episode(
             pending.append((t + latency, Observation(t, z)))
         while pending and pending[0][0] <= t + _EPS:
             obs = pending.popleft()[1]
-            readings.append((obs, t))
+            add_reading(obs, t)
             if update is not None:
                 estimate = update(obs)
-                estimates.append(estimate)
+                add_estimate(estimate)
                 if observe is not None:
                     observe(estimate)
         if t + _EPS >= next_control:
@@ -147,10 +153,10 @@ def run_episode(
             next_control = n_controls * control_period
             if predict is not None and estimate is not None:
                 prediction = predict(estimate, t)
-                predictions.append(prediction)
+                add_prediction(prediction)
             if predict is None or prediction is not None:
                 action = plan(t, truth.robot, prediction, estimate)
-            actions.append((t, action))
+            add_action(t, action)
         step(action)
         truth = get_truth()
     return rec.finish(world, participant)
