@@ -112,14 +112,18 @@ def test_interrupted_run_resumes_to_the_same_table(toy_text, write_study, tmp_pa
     assert killed.returncode == -9
     cut = tmp_path / "cut"
     assert not (cut / "episodes.csv").exists()
-    finished = {p.name for p in (cut / "sessions").iterdir() if not p.name.startswith(".")}
-    assert 0 < len(finished) < 16
+    stamps = {
+        p.name: (p / "session.json").stat().st_mtime_ns
+        for p in (cut / "sessions").iterdir()
+        if not p.name.startswith(".")
+    }
+    assert 0 < len(stamps) < 16
     assert _run(study, cut) == 2  # an existing folder needs --resume
     assert _run(study, cut, "--resume", "--workers", "2") == 0
-    assert "8 run" in (cut / "summary.txt").read_text()
+    assert f"{16 - len(stamps)} run" in (cut / "summary.txt").read_text()
     assert _csv(cut) == _csv(tmp_path / "whole")
-    for name in finished:  # finished sessions were kept, not redone
-        assert (cut / "sessions" / name / "session.json").stat().st_mtime_ns > 0
+    for name, stamp in stamps.items():  # finished sessions were kept, not redone
+        assert (cut / "sessions" / name / "session.json").stat().st_mtime_ns == stamp
 
 
 def test_identical_results_sequential_pooled_and_dask(toy_text, write_study, tmp_path):

@@ -119,3 +119,41 @@ count = 1
     assert [s[0] for s in seen] == [0, 1, 2]
     assert seen[1][1] == pytest.approx(seen[0][1] * 1.2)  # state survived the reset
     assert [s[2] for s in seen] == [r["toy_gap"] for r in result.rows]
+
+
+def test_metric_series_may_not_overwrite_recorded_arrays(plugins):
+    from hristudy_toy.plugin import Gap
+
+    from hristudy.core.session import run_session
+    from hristudy.core.study.resolve import resolve_study
+
+    class Clash(Gap):
+        name = "toy_gap"
+
+        def series(self, record):
+            return {"human": np.zeros(len(record.t))}
+
+    text = """
+metrics = ["toy_gap"]
+[study]
+name = "clash"
+seed = 1
+[world]
+name = "toy-walker"
+length = 1.0
+[conditions.a]
+estimator = "toy-kf"
+predictor = "toy-cv"
+planner = "toy-follow"
+[participants]
+count = 1
+"""
+    plan = resolve_study(text, plugins=plugins)
+    original = plugins.registry._items["metric"]["toy_gap"]
+    plugins.registry._items["metric"]["toy_gap"] = Clash
+    try:
+        result = run_session(plan.sessions[0], plugins)
+    finally:
+        plugins.registry._items["metric"]["toy_gap"] = original
+    assert result.error is not None
+    assert "metric 'toy_gap' names its series 'human', which is already recorded" in result.error
