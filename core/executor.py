@@ -44,7 +44,7 @@ class ExecutorConfig:
     scheduler : str | None
         Dask scheduler address; None starts a local Dask cluster.
     chunk : int | None
-        Sessions per task; default keeps about four tasks per worker in flight.
+        Sessions per task; default: about sixteen tasks per worker.
     """
 
     kind: str = "local"
@@ -75,7 +75,8 @@ def execute(
 
 
 def _chunks(sessions: Sequence[SessionSpec], workers: int, chunk: int | None) -> list[list]:
-    size = chunk or max(1, len(sessions) // (4 * workers))
+    # Many small chunks: the last one to finish leaves the other workers idle for its length.
+    size = chunk or max(1, len(sessions) // (16 * workers))
     return [list(sessions[i : i + size]) for i in range(0, len(sessions), size)]
 
 
