@@ -132,43 +132,36 @@ class EpisodeRecord:
         return out
 
 
-class _Samples:
-    """One recorded quantity, written row by row into a preallocated array.
+class _Rows:
+    """Rows of one recorded quantity in a buffer allocated at the first row.
 
-    Copying each sample into a buffer (instead of keeping the per-step objects alive) keeps
-    the episode loop's memory flat; ``None`` samples become NaN rows.
+    Copying each sample into a preallocated array (instead of keeping every per-step object
+    alive) keeps the episode loop's memory flat and makes :meth:`Recorder.finish` free.
     """
 
-    __slots__ = ("capacity", "data", "missing", "n")
+    __slots__ = ("absent", "data")
 
-    def __init__(self, capacity: int) -> None:
-        self.capacity = capacity
+    def __init__(self) -> None:
         self.data: np.ndarray | None = None
-        self.missing: list[int] = []
-        self.n = 0
+        self.absent = False  # some row was None
 
-    def add(self, value: Any) -> None:
+    def put(self, i: int, value: Any, capacity: int) -> None:
         if value is None:
-            self.missing.append(self.n)
-        else:
-            if self.data is None:
-                value = np.asarray(value, dtype=float)
-                self.data = np.empty((self.capacity, *value.shape))
-            self.data[self.n] = value
-        self.n += 1
+            self.absent = True
+            return
+        data = self.data
+        if data is None:
+            value = np.asarray(value, dtype=float)
+            data = self.data = np.full((capacity, *value.shape), np.nan)
+        data[i] = value
 
-    def array(self, row_shape: tuple[int, ...] = ()) -> np.ndarray:
-        """The rows recorded so far (NaN where a sample was None)."""
-        if self.data is None:
-            return np.full((self.n, *row_shape), np.nan)
-        out = self.data[: self.n]
-        if self.missing:
-            out[self.missing] = np.nan
-        return out
+    def array(self, n: int, row_shape: tuple[int, ...] = ()) -> np.ndarray:
+        """The first ``n`` rows (NaN where a row was None)."""
+        return np.full((n, *row_shape), np.nan) if self.data is None else self.data[:n]
 
-    def complete(self) -> np.ndarray | None:
-        """The rows, or None when any sample was None (or none was recorded)."""
-        return None if self.missing or self.data is None else self.data[: self.n]
+    def complete(self, n: int) -> np.ndarray | None:
+        """The first ``n`` rows, or None when a row was None or none was recorded."""
+        return None if self.absent or self.data is None or n == 0 else self.data[:n]
 
 
 class Recorder:
@@ -181,100 +174,110 @@ class Recorder:
     """
 
     def __init__(self, steps: int, readings: int, controls: int) -> None:
-        self.t: list[float] = []
-        self.human, self.robot = _Samples(steps), _Samples(steps)
-        self.collision: list[bool] = []
-        self.extra: dict[str, _Samples] = {}
+        self.capacity = {"truth": steps, "reading": readings, "control": controls}
+        self.n_truth = self.n_reading = self.n_estimate = self.n_control = self.n_prediction = 0
+        self.t = np.empty(steps)
+        self.collision = np.zeros(steps, dtype=bool)
+        self.human, self.robot = _Rows(), _Rows()
+        self.extra: dict[str, _Rows] = {}
         self.done = False
-        self.reading_t: list[float] = []
-        self.reading_arrival: list[float] = []
-        self.reading_z = _Samples(readings)
-        self.est_t: list[float] = []
-        self.est_mean, self.est_cov = _Samples(readings), _Samples(readings)
-        self.est_modes = _Samples(readings)
+        self.reading_t, self.reading_arrival = np.empty(readings), np.empty(readings)
+        self.reading_z = _Rows()
+        self.est_t = np.empty(readings)
+        self.est_mean, self.est_cov, self.est_modes = _Rows(), _Rows(), _Rows()
         self.first_estimate: Estimate | None = None
-        self.ctrl_t: list[float] = []
-        self.action = _Samples(controls)
+        self.ctrl_t = np.empty(controls)
+        self.action = _Rows()
         self.info: list[Mapping[str, float]] = []
-        self.pred_t: list[float] = []
-        self.pred_dt: list[float] = []
-        self.pred_mean, self.pred_cov = _Samples(controls), _Samples(controls)
-        self.goal_probs = _Samples(controls)
-        self._steps = steps
+        self.pred_t, self.pred_dt = np.empty(controls), np.empty(controls)
+        self.pred_mean, self.pred_cov, self.goal_probs = _Rows(), _Rows(), _Rows()
 
     def add_truth(self, truth: Truth) -> None:
         """Record one simulator step's ground truth."""
-        self.t.append(truth.t)
-        self.human.add(truth.human)
-        self.robot.add(truth.robot)
-        self.collision.append(truth.collision)
-        self.done = truth.done
+        i, cap = self.n_truth, self.capacity["truth"]
+        self.t[i] = truth.t
+        self.collision[i] = truth.collision
+        self.human.put(i, truth.human, cap)
+        self.robot.put(i, truth.robot, cap)
         for key, value in truth.extra.items():
-            samples = self.extra.get(key)
-            if samples is None:
-                samples = self.extra[key] = _Samples(self._steps)
-            samples.add(value)
+            rows = self.extra.get(key)
+            if rows is None:
+                rows = self.extra[key] = _Rows()
+            rows.put(i, value, cap)
+        self.done = truth.done
+        self.n_truth = i + 1
 
     def add_reading(self, observation: Observation, arrival: float) -> None:
         """Record a reading delivered to the estimator at ``arrival``."""
-        self.reading_t.append(observation.t)
-        self.reading_z.add(observation.z)
-        self.reading_arrival.append(arrival)
+        i = self.n_reading
+        self.reading_t[i] = observation.t
+        self.reading_arrival[i] = arrival
+        if observation.z is not None:  # dropped readings stay NaN rows
+            self.reading_z.put(i, observation.z, self.capacity["reading"])
+        self.n_reading = i + 1
 
     def add_estimate(self, estimate: Estimate) -> None:
         """Record an estimate."""
-        if self.first_estimate is None:
+        i, cap = self.n_estimate, self.capacity["reading"]
+        if i == 0:
             self.first_estimate = estimate
-        self.est_t.append(estimate.t)
-        self.est_mean.add(estimate.mean)
-        self.est_cov.add(estimate.cov)
-        self.est_modes.add(estimate.mode_probs)
+        self.est_t[i] = estimate.t
+        self.est_mean.put(i, estimate.mean, cap)
+        self.est_cov.put(i, estimate.cov, cap)
+        self.est_modes.put(i, estimate.mode_probs, cap)
+        self.n_estimate = i + 1
 
     def add_prediction(self, prediction: Prediction) -> None:
         """Record a prediction."""
-        self.pred_t.append(prediction.t)
-        self.pred_dt.append(prediction.dt)
-        self.pred_mean.add(prediction.mean)
-        self.pred_cov.add(prediction.cov)
-        self.goal_probs.add(prediction.goal_probs)
+        i, cap = self.n_prediction, self.capacity["control"]
+        self.pred_t[i] = prediction.t
+        self.pred_dt[i] = prediction.dt
+        self.pred_mean.put(i, prediction.mean, cap)
+        self.pred_cov.put(i, prediction.cov, cap)
+        self.goal_probs.put(i, prediction.goal_probs, cap)
+        self.n_prediction = i + 1
 
     def add_action(self, t: float, action: Action) -> None:
         """Record the action in force after control step ``t``."""
-        self.ctrl_t.append(t)
-        self.action.add(action.u)
+        i = self.n_control
+        self.ctrl_t[i] = t
+        self.action.put(i, action.u, self.capacity["control"])
         self.info.append(action.info)
+        self.n_control = i + 1
 
     def finish(self, world: World, participant: Participant) -> EpisodeRecord:
-        """The recorded episode as an :class:`EpisodeRecord`."""
+        """The recorded episode as an :class:`EpisodeRecord` (views of the buffers)."""
         first = self.first_estimate
-        n = first.mean.shape[0] if first is not None else 0
+        dim = first.mean.shape[0] if first is not None else 0
+        nt, nr, ne = self.n_truth, self.n_reading, self.n_estimate
+        nc, npred = self.n_control, self.n_prediction
         info_keys = sorted({k for info in self.info for k in info})
         return EpisodeRecord(
-            t=np.array(self.t),
-            human=self.human.array((0,)),
-            robot=self.robot.array((0,)),
-            collision=np.array(self.collision, dtype=bool),
-            extra={k: v.array() for k, v in self.extra.items()},
-            reading_t=np.array(self.reading_t),
-            reading_z=self.reading_z.array((0,)),
-            reading_arrival=np.array(self.reading_arrival),
-            est_t=np.array(self.est_t),
-            est_mean=self.est_mean.array((n,)),
-            est_cov=self.est_cov.array((n, n)),
-            est_mode_probs=self.est_modes.complete(),
+            t=self.t[:nt],
+            human=self.human.array(nt, (0,)),
+            robot=self.robot.array(nt, (0,)),
+            collision=self.collision[:nt],
+            extra={k: v.array(nt) for k, v in self.extra.items()},
+            reading_t=self.reading_t[:nr],
+            reading_z=self.reading_z.array(nr, (0,)),
+            reading_arrival=self.reading_arrival[:nr],
+            est_t=self.est_t[:ne],
+            est_mean=self.est_mean.array(ne, (dim,)),
+            est_cov=self.est_cov.array(ne, (dim, dim)),
+            est_mode_probs=self.est_modes.complete(ne),
             est_labels=first.labels if first is not None else (),
             mode_names=first.mode_names if first is not None else (),
-            ctrl_t=np.array(self.ctrl_t),
-            action=self.action.array((0,)),
+            ctrl_t=self.ctrl_t[:nc],
+            action=self.action.array(nc, (0,)),
             action_info={
                 k: np.array([info.get(k, np.nan) for info in self.info], dtype=float)
                 for k in info_keys
             },
-            pred_t=np.array(self.pred_t),
-            pred_dt=np.array(self.pred_dt),
-            pred_mean=self.pred_mean.complete(),
-            pred_cov=self.pred_cov.complete(),
-            goal_probs=self.goal_probs.complete(),
+            pred_t=self.pred_t[:npred],
+            pred_dt=self.pred_dt[:npred],
+            pred_mean=self.pred_mean.complete(npred),
+            pred_cov=self.pred_cov.complete(npred),
+            goal_probs=self.goal_probs.complete(npred),
             world=world,
             participant=participant,
             done=self.done,
