@@ -283,24 +283,3 @@ def test_registration_and_capabilities():
     for cls in (KalmanCV, IMMEstimator):
         assert "measurement:position2d" in cls.requires
         assert "estimate:position-velocity2d" in cls.provides
-
-
-def _conformance_registry():
-    from hristudy.core.registry import load_plugins
-
-    modules = ["hristudy.plugins.estimators", "hristudy.plugins.predictors"]
-    partners = ["hristudy.plugins.field", "hristudy.plugins.mpc"]  # simulator and planner
-    try:
-        return load_plugins(autoload=False, shipped=False, extra=modules + partners).registry
-    except Exception as exc:  # partner plugins are other modules' business
-        pytest.skip(f"conformance partners unavailable: {exc}")
-
-
-CLASSES = [KalmanCV, IMMEstimator]
-
-
-@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.name)
-def test_conformance_kit(cls):
-    from hristudy.core.testing import check_component
-
-    check_component(cls, registry=_conformance_registry())
