@@ -150,7 +150,8 @@ def throughput(count: int = 400, target_ms: float = 10.0) -> None:
     rates = {}
     for workers in (1, 2):
         start = time.perf_counter()
-        n = sum(1 for _ in execute(plan.sessions, plugins, PluginConfig(), ExecutorConfig(workers=workers)))
+        executor = ExecutorConfig(workers=workers)
+        n = sum(1 for _ in execute(plan.sessions, plugins, PluginConfig(), executor))
         rates[workers] = n / (time.perf_counter() - start)
     anchor = machine_speedup()
     print(

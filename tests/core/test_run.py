@@ -236,3 +236,26 @@ def test_study_may_name_a_plugin_also_loaded_by_entry_point(toy_text, write_stud
 def test_results_are_readable_by_others(toy_text, write_study, tmp_path):
     assert _run(write_study(toy_text), tmp_path / "run", "--workers", "1") == 0
     assert (tmp_path / "run" / "episodes.csv").stat().st_mode & 0o044 == 0o044
+
+
+def test_dask_scheduler_address(toy_text, write_study, tmp_path):
+    from distributed import LocalCluster
+
+    study = write_study(toy_text)
+    assert _run(study, tmp_path / "w1", "--workers", "1", "--participants", "2") == 0
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert (
+            _run(
+                study,
+                tmp_path / "remote",
+                "--executor",
+                "dask",
+                "--scheduler",
+                address,
+                "--participants",
+                "2",
+            )
+            == 0
+        )
+    assert _csv(tmp_path / "w1") == _csv(tmp_path / "remote")
