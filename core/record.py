@@ -136,32 +136,39 @@ class _Rows:
     """Rows of one recorded quantity in a buffer allocated at the first row.
 
     Copying each sample into a preallocated array (instead of keeping every per-step object
-    alive) keeps the episode loop's memory flat and makes :meth:`Recorder.finish` free.
+    alive) keeps the episode loop's memory flat and makes :meth:`Recorder.finish` free. The
+    buffer is ``np.empty`` (untouched pages cost nothing when an episode ends early); rows
+    given as None are remembered and set to NaN at the end.
     """
 
-    __slots__ = ("absent", "data")
+    __slots__ = ("data", "missing")
 
     def __init__(self) -> None:
         self.data: np.ndarray | None = None
-        self.absent = False  # some row was None
+        self.missing: list[int] = []
 
     def put(self, i: int, value: Any, capacity: int) -> None:
         if value is None:
-            self.absent = True
+            self.missing.append(i)
             return
         data = self.data
         if data is None:
             value = np.asarray(value, dtype=float)
-            data = self.data = np.full((capacity, *value.shape), np.nan)
+            data = self.data = np.empty((capacity, *value.shape))
         data[i] = value
 
     def array(self, n: int, row_shape: tuple[int, ...] = ()) -> np.ndarray:
         """The first ``n`` rows (NaN where a row was None)."""
-        return np.full((n, *row_shape), np.nan) if self.data is None else self.data[:n]
+        if self.data is None:
+            return np.full((n, *row_shape), np.nan)
+        out = self.data[:n]
+        if self.missing:
+            out[self.missing] = np.nan
+        return out
 
     def complete(self, n: int) -> np.ndarray | None:
         """The first ``n`` rows, or None when a row was None or none was recorded."""
-        return None if self.absent or self.data is None or n == 0 else self.data[:n]
+        return None if self.missing or self.data is None or n == 0 else self.data[:n]
 
 
 class Recorder:
@@ -199,11 +206,17 @@ class Recorder:
         self.collision[i] = truth.collision
         self.human.put(i, truth.human, cap)
         self.robot.put(i, truth.robot, cap)
-        for key, value in truth.extra.items():
+        extra = truth.extra
+        for key, value in extra.items():
             rows = self.extra.get(key)
-            if rows is None:
+            if rows is None:  # a key first seen now: NaN before
                 rows = self.extra[key] = _Rows()
+                rows.missing.extend(range(i))
             rows.put(i, value, cap)
+        if len(extra) != len(self.extra):  # a key not given this step: NaN now
+            for key, rows in self.extra.items():
+                if key not in extra:
+                    rows.missing.append(i)
         self.done = truth.done
         self.n_truth = i + 1
 
@@ -212,8 +225,7 @@ class Recorder:
         i = self.n_reading
         self.reading_t[i] = observation.t
         self.reading_arrival[i] = arrival
-        if observation.z is not None:  # dropped readings stay NaN rows
-            self.reading_z.put(i, observation.z, self.capacity["reading"])
+        self.reading_z.put(i, observation.z, self.capacity["reading"])  # None: a NaN row
         self.n_reading = i + 1
 
     def add_estimate(self, estimate: Estimate) -> None:

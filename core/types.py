@@ -206,7 +206,8 @@ class Truth:
     done : bool
         Whether the episode's task is finished.
     extra : Mapping[str, float | np.ndarray]
-        Further named quantities the simulator documents (recorded as time series).
+        Further named quantities the simulator documents (recorded as time series; give
+        the same keys every step: a key missing at a step is recorded as NaN there).
     """
 
     t: float

@@ -157,3 +157,22 @@ count = 1
         plugins.registry._items["metric"]["toy_gap"] = original
     assert result.error is not None
     assert "metric 'toy_gap' names its series 'human', which is already recorded" in result.error
+
+
+def test_recorder_fills_absent_samples_with_nan():
+    from hristudy.core.record import Recorder
+    from hristudy.core.types import Observation, Truth, World
+
+    rec = Recorder(steps=10, readings=10, controls=10)
+    z = np.zeros(2)
+    for i in range(4):
+        extra = {"a": float(i)} if i != 2 else {}
+        if i >= 1:
+            extra["b"] = 10.0 * i
+        rec.add_truth(Truth(0.1 * i, z, z, extra=extra))
+        rec.add_reading(Observation(0.1 * i, None if i in (0, 3) else z + i), 0.1 * i)
+    out = rec.finish(World("point2d", 0.1, np.zeros((2, 2))), Participant(0))
+    np.testing.assert_array_equal(out.extra["a"], [0.0, 1.0, np.nan, 3.0])
+    np.testing.assert_array_equal(out.extra["b"], [np.nan, 10.0, 20.0, 30.0])
+    np.testing.assert_array_equal(out.reading_z[:, 0], [np.nan, 1.0, 2.0, np.nan])
+    assert out.pred_mean is None and out.est_mode_probs is None
