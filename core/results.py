@@ -38,6 +38,7 @@ from .study.resolve import SessionSpec, StudyPlan
 
 __all__ = ["RunFolder", "episodes_table"]
 
+# The process umask (reading it means setting it), for files made by mkstemp/mkdtemp (0600).
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
@@ -95,6 +96,7 @@ class RunFolder:
         """Store a session (rows, series, error) atomically under its key."""
         tmp = Path(tempfile.mkdtemp(dir=self.sessions, prefix=f".tmp-{result.key}-"))
         try:
+            tmp.chmod(0o777 & ~_UMASK)
             for trial, arrays in enumerate(result.series):
                 np.savez_compressed(tmp / f"trial-{trial}.npz", **arrays)
             meta = {

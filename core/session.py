@@ -11,7 +11,6 @@ import time
 import traceback
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -40,7 +39,8 @@ class SessionResult:
     series : list[dict[str, np.ndarray]]
         Time series per finished trial.
     error : str | None
-        ``"Type: message"`` when the session failed, naming the component.
+        ``"stage: kind 'name': Type: message"`` when the session failed (the stage is e.g.
+        ``trial 2`` or ``trial 2 metrics``; the component is named when one raised).
     traceback : str
         The failure's traceback.
     wall_time : float
@@ -63,14 +63,12 @@ def run_session(spec: SessionSpec, plugins: Plugins) -> SessionResult:
     stage = "building components"
     try:
         registry = plugins.registry
-        simulator = _build(registry.get("simulator", spec.world.name), spec.world.params)
+        simulator = registry.get("simulator", spec.world.name)(**spec.world.params)
         parts = {
-            kind: _build(registry.get(kind, choice.name), choice.params)
+            kind: registry.get(kind, choice.name)(**choice.params)
             for kind, choice in spec.condition.components.items()
         }
-        metrics: list[Metric] = [
-            _build(registry.get("metric", m.name), m.params) for m in spec.metrics
-        ]
+        metrics: list[Metric] = [registry.get("metric", m.name)(**m.params) for m in spec.metrics]
         planner = parts["planner"]
         participant = Participant(
             id=spec.participant,
@@ -115,10 +113,6 @@ def run_session(spec: SessionSpec, plugins: Plugins) -> SessionResult:
             wall_time=time.perf_counter() - start,
         )
     return SessionResult(spec.key, rows, series, wall_time=time.perf_counter() - start)
-
-
-def _build(cls: type, params: Mapping[str, Any]) -> Any:
-    return cls(**params)
 
 
 def _streams(spec: SessionSpec, trial: int) -> EpisodeStreams:
