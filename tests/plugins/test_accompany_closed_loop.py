@@ -21,6 +21,9 @@ from hristudy.plugins.predictors import IMMPredictor
 
 SCHEDULE = Schedule(sensor_rate=20.0, control_rate=2.0, max_time=200.0)
 D_C = 2.0  # eq. (10a) distance of the 2014 code (the accompany metric's default)
+# Not every seed is contact-free: with some (e.g. 4) the MPC robot touches the human who
+# pauses at the sharp turn at destination 4 (docs/replications/accompany.md). Obstacle
+# contacts and losing the human never happen; the full study counts the human contacts.
 SEEDS = (0, 1)
 
 
