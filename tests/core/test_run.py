@@ -259,3 +259,12 @@ def test_dask_scheduler_address(toy_text, write_study, tmp_path):
             == 0
         )
     assert _csv(tmp_path / "w1") == _csv(tmp_path / "remote")
+
+
+def test_progress_bar_with_a_worker_pool(toy_text, write_study, tmp_path, capsys):
+    study = write_study(toy_text)
+    status = main(
+        ["run", str(study), "--out", str(tmp_path / "run"), "--workers", "2", "--participants", "2"]
+    )
+    assert status == 0
+    assert "8/8" in capsys.readouterr().err  # the bar, on stderr, reached the end
