@@ -152,13 +152,32 @@ def _prior_from_world(world: World | None, p0: float) -> tuple[np.ndarray, np.nd
     return mean, np.diag(var)
 
 
-class _CommonParams(ParamSchema):
+class MotionNoiseParams(ParamSchema):
+    """Process noise of the motion models, shared by the estimators and the predictors."""
+
     period: float = param(
         0.05, gt=0, doc="Nominal filter period T (s) at which q_sigma applies (REFERENCE A)."
     )
     q_sigma: float = param(
         5e-3, ge=0, doc="Process-noise std of each velocity increment per period (m/s)."
     )
+
+
+class TurnModelParams(ParamSchema):
+    """The coordinated-turn model (paper eq. 2), shared by the IMM estimator and predictor."""
+
+    turn_rate: float = param(
+        0.1,
+        ge=-math.pi,
+        le=math.pi,
+        doc="Fixed turn rate w of the turn model (rad/s, positive = counter-clockwise).",
+    )
+    turn_q_factor: float = param(
+        2.0, ge=0, doc="Turn model's Qw as a multiple of q_sigma^2 (2014 code: 2)."
+    )
+
+
+class _CommonParams(MotionNoiseParams):
     meas_var: float = param(0.25, gt=0, doc="Measurement-noise variance V per axis (m^2).")
     p0: float = param(5.0, gt=0, doc="Initial state variance: P0 = p0 * I.")
 
@@ -280,16 +299,7 @@ class IMMEstimator(Estimator):
     )
     mode_names: ClassVar[tuple[str, ...]] = ("cv", "turn")
 
-    class Params(_CommonParams):
-        turn_rate: float = param(
-            0.1,
-            ge=-math.pi,
-            le=math.pi,
-            doc="Fixed turn rate w of the turn model (rad/s, positive = counter-clockwise).",
-        )
-        turn_q_factor: float = param(
-            2.0, ge=0, doc="Turn model's Qw as a multiple of q_sigma^2 (2014 code: 2)."
-        )
+    class Params(_CommonParams, TurnModelParams):
         p_cv_to_turn: float = param(
             0.01, ge=0, le=0.5, doc="Probability of switching cv -> turn per period."
         )

@@ -31,10 +31,17 @@ import numpy as np
 
 from hristudy.core.components import Predictor
 from hristudy.core.hookspecs import hookimpl
-from hristudy.core.params import ParamSchema, param
+from hristudy.core.params import param
 from hristudy.core.types import Estimate, Participant, Prediction, World
 
-from .estimators import LABELS, cv_matrix, process_noise, turn_matrix
+from .estimators import (
+    LABELS,
+    MotionNoiseParams,
+    TurnModelParams,
+    cv_matrix,
+    process_noise,
+    turn_matrix,
+)
 
 if TYPE_CHECKING:
     from hristudy.core.registry import Registry
@@ -64,15 +71,9 @@ def _lead_time(estimate: Estimate, t: float) -> float:
     return max(lead, 0.0)
 
 
-class _HorizonParams(ParamSchema):
+class _HorizonParams(MotionNoiseParams):
     step: float = param(0.5, gt=0, doc="Horizon step (s) (REFERENCE A: 0.5 s).")
     horizon: int = param(5, ge=1, le=10_000, doc="Number of horizon steps (REFERENCE A: 5).")
-    period: float = param(
-        0.05, gt=0, doc="Nominal period (s) at which q_sigma applies (as in the estimators)."
-    )
-    q_sigma: float = param(
-        5e-3, ge=0, doc="Process-noise std of each velocity increment per period (m/s)."
-    )
 
 
 def _propagate(
@@ -168,16 +169,8 @@ class IMMPredictor(Predictor):
     provides: ClassVar[frozenset[str]] = frozenset({"prediction:mean", "prediction:cov"})
     known_modes: ClassVar[tuple[str, ...]] = ("cv", "turn")
 
-    class Params(_HorizonParams):
-        turn_rate: float = param(
-            0.1,
-            ge=-math.pi,
-            le=math.pi,
-            doc="Turn rate of the 'turn' mode (rad/s, positive = counter-clockwise).",
-        )
-        turn_q_factor: float = param(
-            2.0, ge=0, doc="Turn mode's Qw as a multiple of q_sigma^2 (2014 code: 2)."
-        )
+    class Params(_HorizonParams, TurnModelParams):
+        pass
 
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Nothing to forget: the predictor is stateless."""
