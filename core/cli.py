@@ -104,18 +104,7 @@ def _load(path: Path, plugins: Plugins, overrides: dict[str, Any] | None = None)
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise UsageError(f"{path}: cannot read study file: {exc.strerror}") from None
-    # A study naming extra plugin modules gets its own plugin manager (errors with the line).
-    own = None if _declared_plugins(text) else plugins
-    return resolve_study(text, source=path, plugins=own, overrides=overrides)
-
-
-def _declared_plugins(text: str) -> list[str]:
-    import tomllib
-
-    try:
-        return list(tomllib.loads(text).get("study", {}).get("plugins", []))
-    except (tomllib.TOMLDecodeError, AttributeError):
-        return []
+    return resolve_study(text, source=path, plugins=plugins, overrides=overrides)
 
 
 def _cmd_validate(args: argparse.Namespace, plugins: Plugins, argv: list[str]) -> int:

@@ -88,16 +88,6 @@ class EpisodeRecord:
         """Simulated time of the episode (s)."""
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
 
-    def estimate_at_truth_times(self) -> np.ndarray:
-        """Index into the estimates of the latest one at or before each truth time (-1: none).
-
-        Returns
-        -------
-        np.ndarray
-            Integer array (N,).
-        """
-        return np.searchsorted(self.est_t, self.t, side="right") - 1
-
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping for storage (``np.savez``)."""
         out: dict[str, np.ndarray] = {

@@ -207,13 +207,18 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
     return table, failures, problems
 
 
+def metric_columns(plan: StudyPlan, table: pd.DataFrame) -> list[str]:
+    """The metric columns of a results table (after the base and factor columns)."""
+    return list(table.columns[len(BASE_COLUMNS) + len(plan.factors) :])
+
+
 def apply_exclusions(plan: StudyPlan, table: pd.DataFrame) -> list[str]:
     """Fill the ``excluded`` column from the study's exclusion rules (first rule wins).
 
     Returns the rules that could not be applied, as messages naming the rule.
     """
     problems = []
-    metrics = list(table.columns[len(BASE_COLUMNS) + len(plan.factors) :])
+    metrics = metric_columns(plan, table)
     for i, rule in enumerate(plan.file.participants.exclude):
         if rule.ids is not None:
             hit = set(rule.ids)

@@ -11,10 +11,10 @@ from rich.table import Table
 from rich.text import Text
 
 from .analysis import default_descriptives, run_analyses, to_rich
-from .results import BASE_COLUMNS, RunFolder
+from .results import RunFolder, metric_columns
 from .study.resolve import StudyPlan
 
-__all__ = ["RunView", "analyse", "metric_columns", "summary"]
+__all__ = ["RunView", "analyse", "summary"]
 
 
 @dataclass(frozen=True)
@@ -26,11 +26,6 @@ class RunView:
     failures: list[dict]
     folder: RunFolder
     problems: list[str] = field(default_factory=list)
-
-
-def metric_columns(plan: StudyPlan, table: pd.DataFrame) -> list[str]:
-    """The metric columns of a results table."""
-    return list(table.columns[len(BASE_COLUMNS) + len(plan.factors) :])
 
 
 def analyse(view: RunView) -> list[Any]:

@@ -167,7 +167,7 @@ def resolve_study(
         study = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise fail(format_validation_error(exc, known=lambda loc: _allowed_keys(loc))) from None
-    if plugins is None:
+    if plugins is None or study.study.plugins:  # the study's plugins need their own manager
         try:
             plugins = load_plugins(autoload=autoload, extra=study.study.plugins)
         except RegistryError as exc:
@@ -279,6 +279,7 @@ class _Resolver:
         for name, spec in study.conditions.items():
             given = spec.model_dump(exclude_none=True)
             where = {k: f"conditions.{name}.{k}" for k in given}
+            where |= {f"{k}.name": where[k] for k, v in given.items() if _names_component(v)}
             raw.append((name, given, {}, where))
         raw += self._crossed()
         conditions = []
@@ -391,11 +392,9 @@ class _Resolver:
         components = {}
         for kind in CONDITION_KINDS:
             if kind in merged:
-                place = where.get(kind) or f"defaults.{kind}"
-                named_here = kind in where and (
-                    f"{kind}.name" in where or _names_component(self._given(name, kind))
-                )
-                name_place = where.get(f"{kind}.name", place if named_here else f"defaults.{kind}")
+                # Parameters may come from one table and the name from another (defaults).
+                place = where.get(kind, f"defaults.{kind}")
+                name_place = where.get(f"{kind}.name", f"defaults.{kind}")
                 choice = self._choice(kind, merged[kind], place, name_where=name_place)
                 if choice is None:
                     return None
@@ -411,10 +410,6 @@ class _Resolver:
             for problem in unmet_requirements(classes):
                 self.problems.append(f"conditions.{name}: {problem}")
         return Condition(name, components, levels)
-
-    def _given(self, condition: str, kind: str) -> Any:
-        spec = self.study.conditions.get(condition)
-        return getattr(spec, kind, None) if spec is not None else None
 
     # -- participants -------------------------------------------------------------------
 
