@@ -81,12 +81,17 @@ def test_line_number_points_at_the_key(toy_text, write_study, capsys):
 
 
 def test_all_problems_reported_together(toy_text, write_study, capsys):
+    # The file's shape is checked first, then names and parameters: each stage lists all.
     text = _broken(toy_text, "count = 4", "count = 0")
-    text = _broken(text, "length = 6.0", "length = -1.0")
-    path = write_study(text)
-    assert main(["validate", str(path)]) == 2
+    text = _broken(text, "max_time = 20.0", "max_time = -1.0")
+    assert main(["validate", str(write_study(text))]) == 2
     err = capsys.readouterr().err
-    assert "participants.count" in err
+    assert "participants.count: must be >= 1" in err and "schedule.max_time: must be > 0" in err
+    text = _broken(toy_text, "length = 6.0", "length = -1.0")
+    text = _broken(text, 'planner = "toy-follow"', 'planner = "toy-folow"')
+    assert main(["validate", str(write_study(text, "second.toml"))]) == 2
+    err = capsys.readouterr().err
+    assert "world.length: must be > 0" in err and "unknown planner 'toy-folow'" in err
 
 
 def test_missing_file_is_bad_input(tmp_path, capsys):
