@@ -9,9 +9,10 @@
 5. One whole trial of ``studies/legible_adapt.toml`` (arm-observer world, kf-cv-3d, promp,
    dmp-adaptive, its metrics; through the core's ``run_session``), wall time per trial.
 6. With ``--study``: the full 5.2.1 study (``hristudy run studies/legible_adapt.toml``) on 1
-   and 2 workers, wall time of each (about 15 x 180 trials: minutes).
+   and 2 workers, wall time of each (about 15 x 180 trials: minutes); ``--keep DIR`` keeps
+   the 2-worker run's folder (the report's 5.2.1 numbers and figures come from it).
 
-Run: ``.venv/bin/python bench/bench_dmp.py [--study] [--participants N]``.
+Run: ``.venv/bin/python bench/bench_dmp.py [--study] [--participants N] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -97,10 +98,14 @@ def _replace_planner(condition, params):
     return _replace(condition, components=comps)
 
 
-def study_time(workers: int, participants: int | None) -> float:
-    """Wall time of ``hristudy run studies/legible_adapt.toml`` with ``workers``."""
+def study_time(workers: int, participants: int | None, keep: Path | None = None) -> float:
+    """Wall time of ``hristudy run studies/legible_adapt.toml`` with ``workers``.
+
+    The run folder is kept as ``keep`` when given (it must not exist), else deleted.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "hristudy.core.cli", "run", str(ADAPT), "--out", tmp + "/r"]
+        out = str(keep) if keep is not None else tmp + "/r"
+        cmd = [sys.executable, "-m", "hristudy.core.cli", "run", str(ADAPT), "--out", out]
         cmd += ["--workers", str(workers), "--no-progress"]
         if participants:
             cmd += ["--participants", str(participants)]
@@ -113,6 +118,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--study", action="store_true", help="also time the full 5.2.1 study")
     parser.add_argument("--participants", type=int, default=None, help="override (study)")
+    parser.add_argument(
+        "--keep", type=Path, default=None, help="keep the 2-worker study's run folder here"
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     dmp = DMP()
@@ -170,7 +178,7 @@ def main() -> None:
     print(f"One legible_adapt trial (session of 15, wall) {1e3 * trial_time():7.1f} ms")
     if args.study:
         for workers in (1, 2):
-            wall = study_time(workers, args.participants)
+            wall = study_time(workers, args.participants, args.keep if workers == 2 else None)
             print(f"legible_adapt study, {workers} worker(s): {wall:8.1f} s wall")
 
 
