@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -103,6 +104,54 @@ class Shapes:
             self.span[sec],
             tuple(self.polygons[j - ks] for j in idx[idx >= ks]),
         )
+
+    @cached_property
+    def _prep(self) -> _Prepared:
+        """What :func:`separation` needs of these obstacles, computed once per ``Shapes``."""
+        return _Prepared(self)
+
+
+class _Prepared:
+    """Per-obstacle constants of the closed forms: ball/sector split, sector edge points.
+
+    The arrays are shaped for broadcasting against (obstacle, segment) pairs; the values are
+    those the closed forms computed per pair before (same operations on the same numbers), so
+    the results do not change.
+    """
+
+    def __init__(self, shapes: Shapes) -> None:
+        ks = len(shapes.radius)
+        self.ks = ks
+        ball = shapes.span >= TWO_PI - 1e-12
+        self.ball = np.flatnonzero(ball)
+        self.sector = np.flatnonzero(~ball)
+        self.ball_center = shapes.center[self.ball]
+        self.ball_radius = shapes.radius[self.ball]
+        j = self.sector
+        c, r, st, sp = shapes.center[j], shapes.radius[j], shapes.start[j], shapes.span[j]
+        self.c = c[:, None, :]  # (ks, 1, 2)
+        self.r = r[:, None, None]
+        self.start = st[:, None]
+        self.span = sp[:, None]
+        self.convex = (sp <= np.pi + 1e-12)[:, None]
+        # edge end points as the per-pair code computed them (stride-0 broadcast, 2 columns)
+        cb = np.broadcast_to(c[:, None, :], (len(j), 2, 2))
+        rb = np.broadcast_to(r[:, None], (len(j), 2))
+        stb = np.broadcast_to(st[:, None], (len(j), 2))
+        spb = np.broadcast_to(sp[:, None], (len(j), 2))
+        e1 = cb + rb[..., None] * np.stack([np.cos(stb), np.sin(stb)], -1)
+        e2 = cb + rb[..., None] * np.stack([np.cos(stb + spb), np.sin(stb + spb)], -1)
+        self.e1, self.e2 = e1[:, :1], e2[:, :1]  # (ks, 1, 2)
+        self.verts = np.stack([np.broadcast_to(self.c, e1[:, :1].shape), self.e1, self.e2])
+        # edge directions and squared lengths of _proj(p, c, e) (segment c -> e)
+        self.d1, self.d2 = self.e1 - self.c, self.e2 - self.c
+        d1x, d1y, d2x, d2y = self.d1[..., 0], self.d1[..., 1], self.d2[..., 0], self.d2[..., 1]
+        self.den1 = np.maximum(d1x * d1x + d1y * d1y, 1e-300)
+        self.den2 = np.maximum(d2x * d2x + d2y * d2y, 1e-300)
+        self.support_args = (
+            c.reshape(len(j), 1, 2), r.reshape(len(j), 1), st.reshape(len(j), 1),
+            sp.reshape(len(j), 1),
+        )  # fmt: skip
 
 
 def _sector_support(center, radius, start, span, phi):
@@ -189,21 +238,26 @@ def separation(
     k, m = shapes.count, len(a)
     if k == 0 or m == 0:
         return np.zeros((k, m, 2)), np.zeros((k, m)), np.full((k, m), np.inf)
-    ks = len(shapes.radius)
-    if ks == 0:
+    prep = shapes._prep
+    if prep.ks == 0:
         return _search(shapes, a, b)
-    normal = np.zeros((k, m, 2))
-    offset = np.zeros((k, m))
-    gap = np.zeros((k, m))
-    ok = np.zeros((k, m), bool)
-    ball = shapes.span >= TWO_PI - 1e-12
-    if ball.any():
-        j = np.flatnonzero(ball)
-        normal[j], offset[j], gap[j], ok[j] = _ball_form(shapes.center[j], shapes.radius[j], a, b)
-    if not ball.all():
-        j = np.flatnonzero(~ball)
-        sub = shapes.take(j)
-        normal[j], offset[j], gap[j], ok[j] = _closed_form(sub, a, b)
+    if len(prep.sector) == k:  # sectors only: no assembly
+        normal, offset, gap, ok = _closed_form(prep, a, b)
+    elif len(prep.ball) == k:
+        normal, offset, gap, ok = _ball_form(prep.ball_center, prep.ball_radius, a, b)
+    else:
+        normal = np.zeros((k, m, 2))
+        offset = np.zeros((k, m))
+        gap = np.zeros((k, m))
+        ok = np.zeros((k, m), bool)
+        if len(prep.ball):
+            j = prep.ball
+            normal[j], offset[j], gap[j], ok[j] = _ball_form(
+                prep.ball_center, prep.ball_radius, a, b
+            )
+        if len(prep.sector):
+            j = prep.sector
+            normal[j], offset[j], gap[j], ok[j] = _closed_form(prep, a, b)
     if not ok.all():
         j = np.flatnonzero(~ok.all(axis=1))  # obstacles with a pair left to search
         n2, o2, g2 = _search(shapes.take(j), a, b)
@@ -246,56 +300,60 @@ def _proj(p, s0, s1):
     return s0 + t[..., None] * d
 
 
-def _on_sector(p, c, r, start, span, e1, e2):
-    """Candidate closest points of sectors to points ``p`` outside them (arc, two edges)."""
-    v = p - c
-    dist = np.hypot(v[..., 0], v[..., 1])
-    arc = c + r[..., None] * v / np.maximum(dist, 1e-300)[..., None]
-    in_arc = np.mod(np.arctan2(v[..., 1], v[..., 0]) - start, TWO_PI) <= span
-    cands = [np.where(in_arc[..., None], arc, _proj(p, c, e1)), _proj(p, c, e1), _proj(p, c, e2)]
-    return cands
+def _closed_form(prep: _Prepared, a: np.ndarray, b: np.ndarray):
+    """Closest-pair normals for sectors; ``ok`` marks pairs the formula certifies.
 
-
-def _closed_form(shapes: Shapes, a: np.ndarray, b: np.ndarray):
-    """Closest-pair normals for sectors/balls; ``ok`` marks pairs the formula certifies."""
-    ks, m = len(shapes.radius), len(a)
-    c = np.broadcast_to(shapes.center[:, None, :], (ks, m, 2))
-    r = np.broadcast_to(shapes.radius[:, None], (ks, m))
-    st = np.broadcast_to(shapes.start[:, None], (ks, m))
-    sp = np.broadcast_to(shapes.span[:, None], (ks, m))
-    e1 = c + r[..., None] * np.stack([np.cos(st), np.sin(st)], -1)
-    e2 = c + r[..., None] * np.stack([np.cos(st + sp), np.sin(st + sp)], -1)
-    A = np.broadcast_to(a, (ks, m, 2))
-    B = np.broadcast_to(b, (ks, m, 2))
-    pairs = []  # (point on segment, point of the sector)
-    for end in (A, B):
-        pairs += [(end, q) for q in _on_sector(end, c, r, st, sp, e1, e2)]
-    for vert in (c, e1, e2):
-        pairs.append((_proj(vert, A, B), vert))
-    s_c = _proj(c, A, B)  # arc interior against the segment interior
-    pairs += [(s_c, q) for q in _on_sector(s_c, c, r, st, sp, e1, e2)[:1]]
-    S = np.stack([p for p, _ in pairs])
-    Q = np.stack([q for _, q in pairs])
-    D = S - Q
+    The closest pair of a segment and a convex sector is among: an end point of the segment
+    against the sector (its arc, or one of its two edges), a vertex of the sector (centre,
+    edge ends) against the segment, and the segment point closest to the centre against the
+    arc. All ten candidate pairs of all (sector, segment) pairs are evaluated in one array.
+    """
+    ks, m = len(prep.sector), len(a)
+    c, r = prep.c, prep.r
+    A, B = a[None], b[None]  # (1, m, 2)
+    # the segment's points closest to the sector's vertices (centre, edge ends): (3, ks, m, 2)
+    d_ab = B - A
+    dx, dy = d_ab[..., 0], d_ab[..., 1]
+    den = np.maximum(dx * dx + dy * dy, 1e-300)
+    e = prep.verts - A
+    t = (e[..., 0] * dx + e[..., 1] * dy) / den
+    np.clip(t, 0.0, 1.0, out=t)
+    SV = A + t[..., None] * d_ab
+    # candidates on the sector for the points A, B and SV[0] (arc or edge 1; edge 1; edge 2)
+    P = np.empty((3, ks, m, 2))
+    P[0], P[1], P[2] = A, B, SV[0]
+    v = P - c
+    vx, vy = v[..., 0], v[..., 1]
+    dist = np.hypot(vx, vy)
+    arc = c + r * v / np.maximum(dist, 1e-300)[..., None]
+    in_arc = np.mod(np.arctan2(vy, vx) - prep.start, TWO_PI) <= prep.span
+    Q = np.empty((3, 3, ks, m, 2))  # (candidate kind, point, ...)
+    t1 = (vx * prep.d1[..., 0] + vy * prep.d1[..., 1]) / prep.den1
+    np.clip(t1, 0.0, 1.0, out=t1)
+    np.add(c, t1[..., None] * prep.d1, out=Q[1])
+    t2 = (vx * prep.d2[..., 0] + vy * prep.d2[..., 1]) / prep.den2
+    np.clip(t2, 0.0, 1.0, out=t2)
+    np.add(c, t2[..., None] * prep.d2, out=Q[2])
+    Q[0] = Q[1]
+    np.copyto(Q[0], arc, where=in_arc[..., None])
+    # differences of the ten pairs, in the order the argmin breaks ties by
+    D = np.empty((10, ks, m, 2))
+    np.subtract(A, Q[:, 0], out=D[0:3])
+    np.subtract(B, Q[:, 1], out=D[3:6])
+    np.subtract(SV, prep.verts, out=D[6:9])
+    np.subtract(SV[0], Q[0, 2], out=D[9])
     d = np.hypot(D[..., 0], D[..., 1])
-    best = np.argmin(d, axis=0)
-    Sb = np.take_along_axis(S, best[None, ..., None], 0)[0]
-    Qb = np.take_along_axis(Q, best[None, ..., None], 0)[0]
-    db = np.take_along_axis(d, best[None], 0)[0]
-    normal = (Sb - Qb) / np.maximum(db, 1e-300)[..., None]
-    phi = np.arctan2(normal[..., 1], normal[..., 0])
-    offset = support(Shapes(shapes.center, shapes.radius, shapes.start, shapes.span), phi)
+    best = np.argmin(d, axis=0).ravel()
+    pair = np.arange(ks * m)
+    db = d.reshape(10, -1)[best, pair].reshape(ks, m)
+    normal = D.reshape(10, -1, 2)[best, pair].reshape(ks, m, 2)
+    normal /= np.maximum(db, 1e-300)[..., None]
     nx, ny = normal[..., 0], normal[..., 1]
-    gap = np.minimum(nx * A[..., 0] + ny * A[..., 1], nx * B[..., 0] + ny * B[..., 1]) - offset
+    offset = _sector_support(*prep.support_args, np.arctan2(ny, nx))
+    gap = np.minimum(nx * a[:, 0] + ny * a[:, 1], nx * b[:, 0] + ny * b[:, 1]) - offset
     # certified: disjoint, convex, and the half-plane's gap equals the candidate distance
-    ok = (db > 1e-9) & (sp <= np.pi + 1e-12) & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
-    ok |= (sp >= TWO_PI - 1e-12) & (db > 1e-9) & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
-    k = shapes.count
-    out_n = np.zeros((k, m, 2))
-    out_o = np.zeros((k, m))
-    out_g = np.zeros((k, m))
-    out_n[:ks], out_o[:ks], out_g[:ks] = normal, offset, gap
-    return out_n, out_o, out_g, ok
+    ok = (db > 1e-9) & prep.convex & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
+    return normal, offset, gap, ok
 
 
 def _search(

@@ -71,6 +71,13 @@ def _installed(name: str) -> bool:
     return name in qpsolvers.available_solvers
 
 
+def _extension(solver):
+    """The compiled solver behind an ``osqp.OSQP`` (None if this OSQP has none we know)."""
+    ext = getattr(solver, "_solver", None)
+    needed = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
+    return ext if all(hasattr(ext, name) for name in needed) else None
+
+
 class QPSolver:
     """Solve QPs of one fixed pattern repeatedly.
 
@@ -119,6 +126,7 @@ class QPSolver:
         self.eps = eps
         self.max_iter = max_iter
         self._osqp = None
+        self._ext = None
         self.n_retries = 0
         self.n_failures = 0
         self.n_second = 0
@@ -133,7 +141,7 @@ class QPSolver:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        state["_osqp"] = None  # the OSQP workspace is not picklable; rebuilt lazily
+        state["_osqp"] = state["_ext"] = None  # OSQP's workspace does not pickle; rebuilt lazily
         return state
 
     def solve(
@@ -164,22 +172,34 @@ class QPSolver:
                 max_iter=self.max_iter, warm_starting=True,
                 adaptive_rho_interval=25,  # fixed: the default (0) adapts by wall time
             )  # fmt: skip
+            self._ext = _extension(self._osqp)
+            self._inf = float(self._osqp.constant("OSQP_INFTY"))
+        elif self._ext is not None:
+            # the calls OSQP.update makes (bounds clipped to OSQP_INFTY), without its
+            # bookkeeping for derivatives: at this size that Python costs a fifth of a solve
+            inf = self._inf
+            self._ext.update_data_vec(q=q, l=np.maximum(lo, -inf), u=np.minimum(up, inf))
+            self._ext.update_data_mat(P_x=self.P.data, P_i=None, A_x=self.A.data, A_i=None)
         else:
             self._osqp.update(q=q, l=lo, u=up, Px=self.P.data, Ax=self.A.data)
         if x0 is not None:
-            self._osqp.warm_start(x=x0, y=y0)
-        res = self._osqp.solve(raise_error=False)
-        status = res.info.status_val
+            (self._osqp if self._ext is None else self._ext).warm_start(x0, y0)
+        if self._ext is not None:
+            self._ext.solve()
+            info = self._ext.info
+        else:
+            info = self._osqp.solve(raise_error=False).info
+        status = info.status_val
         S = osqp.SolverStatus
-        self.solve_time += res.info.run_time
+        self.solve_time += info.run_time
         if status in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED):
             # retry once from a cold start with more iterations; never accept inaccuracy
             self.n_retries += 1
             self._osqp.update_settings(max_iter=10 * self.max_iter, warm_starting=False)
-            res = self._osqp.solve(raise_error=False)
+            info = self._osqp.solve(raise_error=False).info
             self._osqp.update_settings(max_iter=self.max_iter, warm_starting=True)
-            self.solve_time += res.info.run_time
-            status = res.info.status_val
+            self.solve_time += info.run_time
+            status = info.status_val
         if status in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED) and self._second:
             # ADMM stalls on some ill-conditioned QPs: an interior-point solve of the same QP
             return self._second_opinion(q, lo, up)
@@ -190,9 +210,10 @@ class QPSolver:
         else:
             name = "failed"
             self.n_failures += 1
-        x = None if name != "solved" else np.array(res.x)
-        y = None if name != "solved" else np.array(res.y)
-        return QPResult(name, x, y, int(res.info.iter))
+        if name != "solved":
+            return QPResult(name, None, None, int(info.iter))
+        sol = self._ext.solution if self._ext is not None else self._osqp._solver.solution
+        return QPResult(name, np.array(sol.x), np.array(sol.y), int(info.iter))
 
     def _second_opinion(self, q, lo, up) -> QPResult:
         """Clarabel (interior point) through qpsolvers when OSQP's retry was not solved."""

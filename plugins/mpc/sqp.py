@@ -28,6 +28,8 @@ beyond ``n`` get infinite bounds and their costs are zero.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .geometry import Shapes, separation, support
@@ -169,13 +171,6 @@ class UnicycleSQP:
         if s.comfort == "soft":
             check[self.r_clo : self.r_chi + N] = False
         self._check_rows = check
-        ent = np.array(rows)
-        in_chk = check[ent[:, 0]]
-        rank = np.cumsum(check) - 1  # row -> index among the checked rows
-        self._chk_slot = np.flatnonzero(in_chk)
-        self._chk_row = rank[ent[in_chk, 0]]
-        self._chk_col = ent[in_chk, 1]
-        self._chk_n = int(check.sum())
         self._A_vals: np.ndarray | None = None
         A = Pattern(r, nv)
         for rr, cc in rows:
@@ -183,6 +178,9 @@ class UnicycleSQP:
         self._A = A
         self._entries = np.array(rows)
         self._consts = self._constant_values()
+        self._index_rows()
+        self._near_cache: dict[tuple[int, ...], tuple] = {}
+        self._by_horizon: dict[int, dict] = {}
 
     def _xi(self, i: int, c: int) -> int:
         """Column of state component ``c`` (x, y, theta, v) of stage ``i`` (1..N)."""
@@ -228,10 +226,12 @@ class UnicycleSQP:
         U = self._feasible_controls(prob.state, np.array(controls, float))
         X = rollout(prob.state, U, s.dt)
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
+        self._templates(prob, n)
         y = None
         iters = 0
         status = "solved"
         mu = s.damping
+        cost = worst = None  # cost and row violation of (U, X) under this iteration's rows
         for iters in range(1, s.max_iters + 1):  # noqa: B007 - used after the loop
             P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X, mu)
             res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0, y0=y)
@@ -247,13 +247,14 @@ class UnicycleSQP:
             y = res.y
             # backtracking on cost + penalty * violation of this iteration's rows: the
             # Gauss-Newton model of the heading is only local (sin/cos), full steps can cycle
-            merit = self._merit(prob, n, U, X, lo, up)
+            self._check_coefficients(A_vals, lo, up)
+            merit, cost, worst = self._merit(U, X)
             U_qp = res.x[: 2 * s.horizon].reshape(-1, 2)
             alpha, accepted = 1.0, False
             for _ in range(_MAX_HALVINGS):
                 U_try = self._feasible_controls(prob.state, U + alpha * (U_qp - U))
                 X_try = rollout(prob.state, U_try, s.dt)
-                merit_try = self._merit(prob, n, U_try, X_try, lo, up)
+                merit_try, cost_try, worst_try = self._merit(U_try, X_try)
                 if merit_try <= merit + 1e-12:
                     accepted = True
                     break
@@ -267,18 +268,20 @@ class UnicycleSQP:
             mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
             step = float(np.max(np.abs(U_try - U)))
             gain = merit - merit_try
-            U, X = U_try, X_try
+            U, X = U_try, X_try  # X is always the roll-out of U
+            cost, worst = cost_try, worst_try
             if step < s.tol or gain <= s.rtol * (1.0 + abs(merit)):
                 break
-        X = rollout(prob.state, U, s.dt)
-        cost = self.cost(prob, n, U, X)
+        if cost is None:
+            cost = self.cost(prob, n, U, X)
         if status == "infeasible":
             return SQPResult(False, U, X, iters, cost, "QP infeasible")
         if status != "solved":
             return SQPResult(False, U, X, iters, cost, "QP solver failed")
         # the last rows are valid half-planes wherever they were linearised: if the final
         # roll-out keeps them it is feasible; otherwise measure the true distances
-        worst = self._row_violation(U, X, lo, up, np.max) if iters else np.inf
+        if worst is None:
+            worst = np.inf
         if worst > s.check_tol:
             worst = self.violation(prob, n, X)
         if worst > s.check_tol:
@@ -349,32 +352,47 @@ class UnicycleSQP:
         centre, radius = self._bounds
         gap = np.hypot(centre[:, 0] - state[0], centre[:, 1] - state[1]) - radius
         near = np.flatnonzero(gap <= reach + s.margin + s.backoff + 0.5)
-        if len(near) == self.shapes.count:
-            return near, self.shapes
-        return near, self.shapes.take(near)
+        key = tuple(near.tolist())
+        hit = self._near_cache.get(key)
+        if hit is None:  # the sub-set's shapes and QP rows, built once per set of obstacles
+            shapes = self.shapes if len(near) == self.shapes.count else self.shapes.take(near)
+            hit = self._near_cache[key] = (near, shapes, self._obstacle_rows(near))
+        self._near_rows = hit[2]
+        return hit[0], hit[1]
 
-    def _merit(self, prob, n, U, X, lo, up) -> float:
-        """Cost plus ``penalty`` times the violation of the current distance rows (exact L1)."""
-        viol = self._row_violation(U, X, lo, up, np.sum)
-        return self.cost(prob, n, U, X) + self.s.penalty * viol
+    def _merit(self, U: np.ndarray, X: np.ndarray) -> tuple[float, float, float]:
+        """Cost plus ``penalty`` times the violation of the current distance rows (exact L1).
 
-    def _row_violation(self, U, X, lo, up, reduce) -> float:
-        """Violation of the distance rows (as last built) by the roll-out ``X``.
-
-        ``A x`` of the checked rows only, as a weighted bincount over their entries (a
-        sparse product of the whole matrix costs several times more at this size).
+        Returns the merit, the cost (:meth:`cost`) and the largest row violation.
         """
-        N = self.s.horizon
-        x = np.zeros(self.nv)
-        x[: 2 * N] = U.ravel()
-        x[self.ix : self.ix + 4 * N] = X[1:].ravel()
-        if not self._chk_n:
-            return 0.0
-        w = self._A_vals[self._chk_slot] * x[self._chk_col]
-        Ax = np.bincount(self._chk_row, weights=w, minlength=self._chk_n)
-        rows = self._check_rows
-        v = np.maximum(lo[rows] - Ax, 0.0) + np.maximum(Ax - up[rows], 0.0)
-        return float(reduce(v))
+        cost = self.cost(self._prob, self._n, U, X)
+        v = self._row_violation(X)
+        if not len(v):
+            return cost, cost, 0.0
+        return cost + self.s.penalty * float(np.sum(v)), cost, float(np.max(v))
+
+    def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
+        """Coefficients and bounds of the checked distance rows as last built."""
+        coef = A_vals[self._chk_slots]
+        coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
+        self._chk_a = coef
+        self._chk_lo = lo[self._chk_rows]
+        self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
+
+    def _row_violation(self, X: np.ndarray) -> np.ndarray:
+        """Violation of each checked distance row (as last built) by the roll-out ``X``.
+
+        ``A x`` of these rows from their two position entries (or the speed entry of the
+        ``v >= 0`` rows, plus 0): the same products and sums, in the same order, as the
+        sparse product (the slack entries multiply slacks that are 0 in a roll-out).
+        """
+        a = self._chk_a
+        x = X.ravel()[self._chk_x]
+        Ax = a[0] * x[0] + a[1] * x[1]
+        v = np.maximum(self._chk_lo - Ax, 0.0)
+        if self._chk_up is not None:
+            v += np.maximum(Ax - self._chk_up, 0.0)
+        return v
 
     def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
         """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""
@@ -391,167 +409,241 @@ class UnicycleSQP:
         U[:] = rows
         return U
 
-    def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
-        s, N, dt = self.s, self.s.horizon, self.s.dt
-        x0 = prob.state
-        H, VH = prob.human, prob.human_speed
-        pos = X[1:, :2]
-        active = np.arange(1, N + 1) <= n  # stage i has a cost
-        cons = active & (np.arange(1, N + 1) >= 2)  # stage 1 is fixed by the current state
-
+    def _horizon_templates(self, n: int) -> dict:
+        """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
+        s, N = self.s, self.s.horizon
+        stage = np.arange(1, N + 1)
+        active = stage <= n  # stage i has a cost
+        cons = active & (stage >= 2)  # stage 1 is fixed by the current state
         # cost: 1/2 x'Px + q'x (eq. 6a; "2015": w1 eps_i with eps_i >= |e_i|)
         Pd = np.zeros(self.nv)
         q = np.zeros(self.nv)
-        Pd[: 2 * N] = 2.0 * (s.w_input + mu)
-        q[: 2 * N] = -2.0 * mu * U.ravel()
         ipx = self.ix + 4 * np.arange(N)
         w_pos = np.where(active, s.w_position, 0.0)
         w_spd = np.where(active, s.w_speed, 0.0)
+        t = {"active": active, "cons": cons, "ipx": ipx}
         if s.objective == "2014":
             for c in range(2):
                 Pd[ipx + c] = 2.0 * w_pos
-                q[ipx + c] = -2.0 * w_pos * H[1:, c]
+            t["q_pos"] = -2.0 * w_pos  # times the human's positions
         else:
             rho = s.w_position  # proximal curvature on the positions
             for c in range(2):
                 Pd[ipx + c] = 2.0 * rho * active
-                q[ipx + c] = -2.0 * rho * active * pos[:, c]
+            t["q_prox"] = -2.0 * rho * active  # times the positions, per iteration
             Pd[self.i_eps : self.i_eps + N] = 1e-9
             q[self.i_eps : self.i_eps + N] = w_pos
         Pd[ipx + 3] = 2.0 * w_spd
-        q[ipx + 3] = -2.0 * w_spd * VH[1:]
+        t["q_spd"] = -2.0 * w_spd  # times the human's speeds
         if s.comfort == "soft":
             Pd[self.i_slack : self.i_slack + N] = 1e-9
             q[self.i_slack : self.i_slack + N] = s.comfort_penalty * active
         Pd[self.i_soft : self.i_soft + 2 * N] = 1e-9
-
-        vals = self._consts.copy()
         lo = np.full(self.m, -INF)
         up = np.full(self.m, INF)
-        # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
-        th, v = X[1:N, 2], X[1:N, 3]
-        c, sn = np.cos(th), np.sin(th)
-        if len(self.dyn_lin):
-            if not hasattr(self, "_dyn_idx"):
-                self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
-            dvc, dvs = dt * v * c, dt * v * sn
-            vals[self._dyn_idx] = np.column_stack([-dt * c, dvs, -dt * sn, -dvc])
-        rhs = np.zeros(4 * N)
-        rhs[:4] = (
-            x0[0] + dt * x0[3] * np.cos(x0[2]),
-            x0[1] + dt * x0[3] * np.sin(x0[2]),
-            x0[2],
-            x0[3],
-        )
-        rhs[4::4] = dt * v * sn * th
-        rhs[5::4] = -dt * v * c * th
-        lo[: 4 * N] = up[: 4 * N] = rhs
-        a0, a1 = self.r_u
+        lo[: 4 * N] = up[: 4 * N] = 0.0  # dynamics: the initial rows per problem, the rest
+        a0, a1 = self.r_u  # per iteration
         lo[a0:a1:2], up[a0:a1:2] = s.accel
         lo[a0 + 1 : a1 : 2], up[a0 + 1 : a1 : 2] = s.turn_rate
         v0, v1 = self.r_v
         lo[v0:v1] = np.where(active, 0.0, -INF)
         lo[self.r_soft : self.r_soft + 2 * N] = 0.0
         up[self.r_soft : self.r_soft + 2 * N] = 0.0  # hard; see _make_elastic
+        if s.comfort == "soft":
+            lo[self.r_slack : self.r_slack + N] = 0.0
+        t.update(Pd=Pd, q=q, lo=lo, up=up, P={})
+        if N > 1:
+            t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
+        return t
+
+    def _templates(self, prob: Problem, n: int) -> None:
+        """The QP values that stay fixed during one :meth:`solve` (this ``prob`` and ``n``).
+
+        Cost diagonal and linear terms that do not depend on the iterate, the bounds of the
+        dynamics' initial rows, the input and speed boxes and the slack rows; :meth:`_values`
+        copies them and fills in what the linearisation point changes.
+        """
+        s = self.s
+        t = self._by_horizon.get(n)
+        if t is None:
+            t = self._by_horizon[n] = self._horizon_templates(n)
+        self._t = t
+        self._prob, self._n = prob, n
+        x0 = prob.state
+        H = prob.human
+        ipx = t["ipx"]
+        q = t["q"].copy()
+        if s.objective == "2014":
+            q[ipx] = t["q_pos"] * H[1:, 0]
+            q[ipx + 1] = t["q_pos"] * H[1:, 1]
+        q[ipx + 3] = t["q_spd"] * prob.human_speed[1:]
+        self._q0 = q
+        lo = t["lo"].copy()
+        up = t["up"].copy()
+        lo[:4] = up[:4] = (
+            x0[0] + s.dt * x0[3] * np.cos(x0[2]),
+            x0[1] + s.dt * x0[3] * np.sin(x0[2]),
+            x0[2],
+            x0[3],
+        )
+        self._lo0, self._up0 = lo, up
+        self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
+
+    def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
+        """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`)."""
+        s, N, dt, t = self.s, self.s.horizon, self.s.dt, self._t
+        H = prob.human
+        pos = X[1:, :2]
+        cons = t["cons"]
+
+        Pd = t["P"].get(mu)  # the diagonal depends on the proximal weight only
+        if Pd is None:
+            Pd = t["P"][mu] = t["Pd"].copy()
+            Pd[: 2 * N] = 2.0 * (s.w_input + mu)
+        q = self._q0.copy()
+        q[: 2 * N] = -2.0 * mu * U.ravel()
+        if s.objective == "2015":
+            ipx = t["ipx"]
+            q[ipx] = t["q_prox"] * pos[:, 0]
+            q[ipx + 1] = t["q_prox"] * pos[:, 1]
+
+        vals = self._consts.copy()
+        lo = self._lo0.copy()
+        up = self._up0.copy()
+        # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
+        if N > 1:
+            th, v = X[1:N, 2], X[1:N, 3]
+            c, sn = np.cos(th), np.sin(th)
+            dtv = dt * v
+            dvc, dvs = dtv * c, dtv * sn
+            ndvc = -dvc
+            vals[self._dyn_idx] = np.column_stack([-dt * c, dvs, -dt * sn, ndvc])
+            lo[4 : 4 * N : 4] = up[4 : 4 * N : 4] = dvs * th  # dt v sin(th) th
+            lo[5 : 4 * N : 4] = up[5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
         rel = pos - H[1:]
         dist = np.hypot(rel[:, 0], rel[:, 1])
-        heading = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])
-        away = np.where(dist[:, None] > 1e-9, rel / np.maximum(dist, 1e-9)[:, None], heading)
+        away = rel / np.maximum(dist, 1e-9)[:, None]
+        if not dist.min() > 1e-9:  # on the human: the heading's direction
+            on = ~(dist > 1e-9)
+            away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
         nh = away[:, 0] * H[1:, 0] + away[:, 1] * H[1:, 1]
-        need = prob.safety_rows(s.safety_row)[1:] + s.backoff + nh
+        need = self._safe_base + nh
         self._point_rows(vals, lo, self.r_safe, away, np.where(cons, need, -INF))
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
             self._point_rows(vals, lo, self.r_clo, away, np.where(cons, cmin + nh, -INF))
             self._point_rows(vals, up, self.r_chi, away, np.where(cons, cmax + nh, INF))
-            if s.comfort == "soft":
-                lo[self.r_slack : self.r_slack + N] = 0.0
 
         # obstacles: way points (6i) and segments between way points (6j)
         near = self._near
         if len(near):
-            a = np.vstack([pos, pos[:-1]])
-            b = np.vstack([pos, pos[1:]])
+            a = np.concatenate([pos, pos[:-1]])
+            b = np.concatenate([pos, pos[1:]])
             normal, offset, gap = separation(self._near_shapes, a, b)
             self._tilt_behind(normal, offset, gap, pos, H[1:], X[1:, 2])
             need = offset + s.margin + s.backoff
             # way points (6i): rows r_obs_pt + j N + (i - 1)
-            rows = (self.r_obs_pt + near[:, None] * N + np.arange(N)).ravel()
+            rows, idx = self._near_rows[0]
             val = np.where(cons, need[:, :N], -INF).ravel()
-            self._rows_at(vals, lo, rows, normal[:, :N].reshape(-1, 2), val)
+            self._rows_at(vals, lo, rows, idx, normal[:, :N].reshape(-1, 2), val)
             # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
             if N > 1:
-                seg_on = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
                 nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
-                req = np.repeat(np.where(seg_on, need[:, N:], -INF), 2, axis=1)
+                req = np.repeat(np.where(t["seg_on"], need[:, N:], -INF), 2, axis=1)
                 # the segment's first end at stage 1 is fixed: keep what it already has
                 have = nrm[:, 0] @ pos[0]
                 req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
-                rows = self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))
-                self._rows_at(vals, lo, rows.ravel(), nrm.reshape(-1, 2), req.ravel())
-
-        if s.objective == "2015":
-            e = dist**2 - s.comfort_distance**2
-            g = 2.0 * rel
-            cst = e - np.sum(g * pos, axis=1)
-            r0 = self.r_epi
-            self._epi_rows(vals, r0, -g)
-            self._epi_rows(vals, r0 + N, g)
-            lo[r0 : r0 + N] = np.where(active, cst, -INF)
-            lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
+                rows, idx = self._near_rows[1]
+                self._rows_at(vals, lo, rows, idx, nrm.reshape(-1, 2), req.ravel())
 
         xw = np.zeros(self.nv)
         xw[: 2 * N] = U.ravel()
         xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
         if s.objective == "2015":
-            xw[self.i_eps : self.i_eps + N] = np.abs(dist**2 - s.comfort_distance**2)
+            active = t["active"]
+            e = dist**2 - s.comfort_distance**2
+            g = 2.0 * rel
+            cst = e - np.sum(g * pos, axis=1)
+            r0 = self.r_epi
+            idx = self._epi_idx
+            vals[idx[0]] = -g.ravel()
+            vals[idx[1]] = g.ravel()
+            lo[r0 : r0 + N] = np.where(active, cst, -INF)
+            lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
+            xw[self.i_eps : self.i_eps + N] = np.abs(e)
         return Pd, q, vals, lo, up, xw
 
     def _point_rows(self, vals, bound, r0, normal, value):
         """Fill rows ``r0..`` whose first two entries are (px, py) coefficients."""
         m = len(normal)
-        idx = self._row_first_slot[r0 : r0 + m]
-        vals[idx] = normal[:, 0]
-        vals[idx + 1] = normal[:, 1]
+        vals[self._pair_slots[r0 : r0 + m]] = normal
         bound[r0 : r0 + m] = value
 
-    def _rows_at(self, vals, bound, rows, normal, value):
-        """Like :meth:`_point_rows` for arbitrary row indices ``rows``."""
-        idx = self._row_first_slot[rows]
-        vals[idx] = normal[:, 0]
-        vals[idx + 1] = normal[:, 1]
+    def _rows_at(self, vals, bound, rows, idx, normal, value):
+        """Like :meth:`_point_rows` for rows ``rows`` with first slots ``idx`` (rows, 2)."""
+        vals[idx] = normal
         bound[rows] = value
 
-    def _epi_rows(self, vals, r0, g):
-        idx = self._row_first_slot[r0 : r0 + len(g)]
-        vals[idx + 1] = g[:, 0]
-        vals[idx + 2] = g[:, 1]
+    def _index_rows(self) -> None:
+        """Slots of the (px, py) entries of every row, of the dynamics and epigraph rows."""
+        rows = self._entries[:, 0]
+        first = np.full(self.m, -1)
+        for slot in range(len(rows) - 1, -1, -1):
+            first[rows[slot]] = slot
+        self._pair_slots = np.column_stack([first, first + 1])  # (m, 2)
+        # checked rows (see _row_violation): the speed rows, then rows led by (px, py)
+        cols = self._entries[:, 1]
+        chk = np.flatnonzero(self._check_rows)
+        v_rows = chk[(chk >= self.r_v[0]) & (chk < self.r_v[1])]
+        p_rows = chk[chk >= self.r_v[1]]
+        if not np.array_equal(chk, np.concatenate([v_rows, p_rows])):
+            raise AssertionError("the speed rows must lead the checked rows")
+        to_x = 4 - self.ix  # decision column -> index into the flat roll-out X (N + 1, 4)
+        self._chk_sv = sv = first[v_rows]
+        s1 = np.concatenate([sv, first[p_rows]])
+        s2 = np.concatenate([sv, first[p_rows] + 1])  # speed rows: coefficient set to 0
+        self._chk_slots = np.stack([s1, s2])
+        self._chk_x = np.stack([cols[s1], cols[s2]]) + to_x
+        self._chk_rows = chk
+        in_chk = self._check_rows[rows]
+        state_col = (cols >= self.ix) & (cols < self.ix + 4 * self.s.horizon)
+        n_state = np.count_nonzero(in_chk & state_col)
+        if n_state != len(v_rows) + 2 * len(p_rows):  # every other entry multiplies a slack
+            raise AssertionError("checked rows must have one speed or two position entries")
+        if len(self.dyn_lin):
+            self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
+        if self.r_epi >= 0:
+            N = self.s.horizon
+            f = first[self.r_epi : self.r_epi + 2 * N]
+            pair = np.column_stack([f + 1, f + 2])
+            self._epi_idx = (pair[:N].ravel(), pair[N:].ravel())
 
-    @property
-    def _row_first_slot(self) -> np.ndarray:
-        if not hasattr(self, "_first"):
-            rows = self._entries[:, 0]
-            first = np.full(self.m, -1)
-            for slot in range(len(rows) - 1, -1, -1):
-                first[rows[slot]] = slot
-            self._first = first
-        return self._first
+    def _obstacle_rows(self, near: np.ndarray):
+        """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
+        N = self.s.horizon
+        pt = (self.r_obs_pt + near[:, None] * N + np.arange(N)).ravel()
+        seg = (self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))).ravel()
+        return (pt, self._pair_slots[pt]), (seg, self._pair_slots[seg])
 
     # -- evaluation -------------------------------------------------------------------
 
     def cost(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray) -> float:
         """Objective (6a) of the roll-out over stages ``1..n``, with the input weight."""
         s = self.s
+        dv = X[1 : n + 1, 3] - prob.human_speed[1 : n + 1]
+        spd = s.w_speed * (dv @ dv)
+        u = U[:n].ravel()
+        if n < 8:  # a few stages: Python floats cost less than numpy calls (same sums, below)
+            pos, band = self._stage_costs(X[1 : n + 1].tolist(), prob.human[1 : n + 1].tolist())
+            return float(pos + spd + band + s.w_input * (u @ u))
         rel = X[1 : n + 1, :2] - prob.human[1 : n + 1]
         d2 = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]
         if s.objective == "2014":
             pos = s.w_position * d2.sum()
         else:
             pos = s.w_position * np.abs(d2 - s.comfort_distance**2).sum()
-        dv = X[1 : n + 1, 3] - prob.human_speed[1 : n + 1]
-        spd = s.w_speed * (dv @ dv)
         band = 0.0
         if s.comfort == "soft" and n >= 2:
             d = np.sqrt(d2[1:])
@@ -559,8 +651,36 @@ class UnicycleSQP:
             band = s.comfort_penalty * float(
                 (np.maximum(lo_ - d, 0) + np.maximum(d - hi_, 0)).sum()
             )
-        u = U[:n].ravel()
         return float(pos + spd + band + s.w_input * (u @ u))
+
+    def _stage_costs(self, X: list, H: list) -> tuple[float, float]:
+        """Position and comfort-band terms of :meth:`cost` for fewer than 8 stages.
+
+        numpy sums fewer than 8 numbers one after the other from 0 (its pairwise sum
+        starts at 8), so these left-to-right sums give the same floats as the array code.
+        """
+        s = self.s
+        d2 = []
+        for x, h in zip(X, H, strict=True):
+            rx, ry = x[0] - h[0], x[1] - h[1]
+            d2.append(rx * rx + ry * ry)
+        total = 0.0
+        if s.objective == "2014":
+            for e in d2:
+                total += e
+        else:
+            c2 = s.comfort_distance**2
+            for e in d2:
+                total += abs(e - c2)
+        band = 0.0
+        if s.comfort == "soft" and len(d2) >= 2:
+            lo_, hi_ = s.comfort_band
+            acc = 0.0
+            for e in d2[1:]:
+                d = math.sqrt(e)
+                acc += max(lo_ - d, 0.0) + max(d - hi_, 0.0)
+            band = s.comfort_penalty * acc
+        return s.w_position * total, band
 
     def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:
         """Largest violation of the distance constraints by a roll-out (stages 2..n).
