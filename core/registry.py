@@ -286,31 +286,15 @@ class Plugins:
 
     def distributions(self) -> dict[str, str]:
         """Distribution name -> version of every package that contributed a plugin."""
-        return _versions(self._plugin_distributions())
+        return dict(_cached(("versions", tuple(self._plugin_distributions())), _versions))
 
     def dependencies(self) -> dict[str, str]:
         """Distribution name -> version of every installed library the plugins' packages
         require (recursively, extras included when installed), for the manifest."""
-        seen: dict[str, str] = {}
-        todo = list(self._plugin_distributions())
-        while todo:
-            name = todo.pop()
-            key = _normalise(name)
-            if key in seen:
-                continue
-            try:
-                dist = metadata.distribution(name)
-            except metadata.PackageNotFoundError:
-                continue
-            seen[key] = dist.version
-            for requirement in dist.requires or ():
-                dep = _requirement_name(requirement)
-                if dep and _normalise(dep) not in seen:
-                    todo.append(dep)
-        return dict(sorted(seen.items()))
+        return dict(_cached(("requires", tuple(self._plugin_distributions())), _requirements))
 
     def _plugin_distributions(self) -> list[str]:
-        owners = metadata.packages_distributions()
+        owners = _cached(("owners",), lambda _: metadata.packages_distributions())
         found: list[str] = []
         for plugin in self.pm.get_plugins():
             module = getattr(plugin, "__name__", type(plugin).__module__)
@@ -318,6 +302,43 @@ class Plugins:
                 if dist not in found:
                     found.append(dist)
         return found
+
+
+_INSTALLED: dict[tuple, Any] = {}
+
+
+def _cached(key: tuple, compute: Any) -> Any:
+    """``compute(key[1:])`` once per process and import path (``sys.path``).
+
+    What is installed is read from every distribution's metadata files (a quarter of a
+    second and more); within one process it answers the same for the same import path, so
+    a run's manifest and the runs after it in the same process reuse the answer.
+    """
+    full = (tuple(sys.path), *key)
+    if full not in _INSTALLED:
+        _INSTALLED[full] = compute(*key[1:]) if len(key) > 1 else compute(None)
+    return _INSTALLED[full]
+
+
+def _requirements(names: Iterable[str]) -> dict[str, str]:
+    """Name -> version of the distributions ``names`` and everything they require."""
+    seen: dict[str, str] = {}
+    todo = list(names)
+    while todo:
+        name = todo.pop()
+        key = _normalise(name)
+        if key in seen:
+            continue
+        try:
+            dist = metadata.distribution(name)
+        except metadata.PackageNotFoundError:
+            continue
+        seen[key] = dist.version
+        for requirement in dist.requires or ():
+            dep = _requirement_name(requirement)
+            if dep and _normalise(dep) not in seen:
+                todo.append(dep)
+    return dict(sorted(seen.items()))
 
 
 def _normalise(name: str) -> str:

@@ -84,6 +84,8 @@ class GreedyPlanner(Planner):
             p.robot_radius, p.human_radius,
         )  # fmt: skip
         self._shapes = Shapes.from_obstacles(())
+        self._convex = np.zeros(0, bool)
+        self._subsets: dict[tuple[int, ...], Shapes] = {}
 
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Take the robot limits and obstacles of the world."""
@@ -93,6 +95,9 @@ class GreedyPlanner(Planner):
             p.robot_radius, p.human_radius,
         )  # fmt: skip
         self._shapes = Shapes.from_obstacles(world.obstacles)
+        span = self._shapes.span
+        self._convex = (span <= np.pi + 1e-12) | (span >= 2 * np.pi - 1e-12)
+        self._subsets: dict[tuple[int, ...], Shapes] = {}
 
     def plan(
         self,
@@ -135,16 +140,20 @@ class GreedyPlanner(Planner):
     def _guard(self, p1, th, v, a, w, margin) -> tuple[float, float, float]:
         """Keep the next segment ``p1 -> p2`` clear of obstacles (see module doc, step 4)."""
         lim, dt = self._limits, self.params.dt
+        look = max((v + a * dt) * dt, 0.5 * margin, 0.1)  # the look-ahead of the last resort
+        shapes = self._near(p1, max(max(v + a * dt, 0.0) * dt, look), margin)
+        if shapes is None:  # every segment is provably clear of every obstacle
+            return a, w, 0.0
         cands = np.linspace(*lim.turn_rate, _N_TURN_CANDIDATES)
         cands = np.concatenate([[w], cands[np.argsort(np.abs(cands - w), kind="stable")]])
-        _, _, g1 = separation(self._shapes, p1[None])
+        _, _, g1 = separation(shapes, p1[None])
         need = np.minimum(margin, g1[:, 0]) - 1e-9  # per obstacle: margin, or no closer
 
-        def clearance_ok(acc: float) -> tuple[np.ndarray, np.ndarray]:
+        def clearance_ok(acc: float, shapes=shapes, need=need) -> tuple[np.ndarray, np.ndarray]:
             v1 = max(v + acc * dt, 0.0)
             heads = th + cands * dt
             p2 = p1 + v1 * dt * np.column_stack([np.cos(heads), np.sin(heads)])
-            _, _, gap = separation(self._shapes, np.repeat(p1[None], len(cands), 0), p2)
+            _, _, gap = separation(shapes, np.repeat(p1[None], len(cands), 0), p2)
             return np.all(gap >= need[:, None], axis=0), np.min(gap - need[:, None], axis=0)
 
         ok, _ = clearance_ok(a)
@@ -164,13 +173,15 @@ class GreedyPlanner(Planner):
                 return float(acc), float(cands[idx[0]]), 1.0
         # no admissible turn this step: brake and turn (on the spot once stopped) towards the
         # admissible heading nearest the desired one, judged on a look-ahead segment
-        look = max((v + a * dt) * dt, 0.5 * margin, 0.1)
         heads = th + w * dt + np.linspace(-np.pi, np.pi, _N_HEADINGS, endpoint=False)
         p2 = p1 + look * np.column_stack([np.cos(heads), np.sin(heads)])
-        _, _, gap = separation(self._shapes, np.repeat(p1[None], len(heads), 0), p2)
+        _, _, gap = separation(shapes, np.repeat(p1[None], len(heads), 0), p2)
         free = np.all(gap >= need[:, None], axis=0)
         if not free.any():
-            _, slack = clearance_ok(brake)
+            # the least-bad turn rate by its slack against every obstacle, far ones included
+            _, _, g1 = separation(self._shapes, p1[None])
+            need = np.minimum(margin, g1[:, 0]) - 1e-9
+            _, slack = clearance_ok(brake, self._shapes, need)
             return brake, float(cands[int(np.argmax(slack))]), 1.0
         off = heads[free] - th  # turn needed to face each admissible heading
         off = (off + np.pi) % (2 * np.pi) - np.pi
@@ -178,3 +189,31 @@ class GreedyPlanner(Planner):
         err = (off - desired + np.pi) % (2 * np.pi) - np.pi
         target = off[int(np.argmin(np.abs(err)))]
         return brake, float(np.clip(target / dt, *lim.turn_rate)), 1.0
+
+    def _near(self, p1: np.ndarray, reach: float, margin: float) -> Shapes | None:
+        """The obstacles a segment from ``p1`` of length ``<= reach`` may come within
+        ``margin`` of (None: none).
+
+        A convex sector or ball lies in the disc of its radius around its centre, so every
+        segment from ``p1`` of length ``<= reach`` is at least ``|p1 - c| - r - reach`` from
+        it; where that exceeds ``margin`` by 1 cm the separation's gap (the exact distance
+        for such disjoint pairs) clears every bound the guard checks, and leaving the
+        obstacle out changes no decision. Non-convex sectors and polygons are always kept
+        (their gap comes from a search, a lower bound only).
+        """
+        sh = self._shapes
+        ks = len(sh.radius)
+        if ks == 0:
+            return sh
+        gap = np.hypot(sh.center[:, 0] - p1[0], sh.center[:, 1] - p1[1]) - sh.radius
+        keep = ~self._convex | (gap - reach < margin + 0.01)
+        if keep.all():
+            return sh
+        idx = np.concatenate([np.flatnonzero(keep), np.arange(ks, sh.count)])
+        if not len(idx):
+            return None
+        key = tuple(idx.tolist())
+        sub = self._subsets.get(key)
+        if sub is None:
+            sub = self._subsets[key] = sh.take(idx)
+        return sub
