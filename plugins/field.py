@@ -744,6 +744,7 @@ class FieldSimulator(Simulator):
         self._space.step(max(step_dt, 1e-6))
         r = self.params.robot_radius
         hit = _nearest(self._space, (self._robot[0], self._robot[1]), math.inf)
+        self._obstacle_distance = hit.distance if hit is not None else math.inf
         clearance = hit.distance - r if hit is not None else math.inf
         c_h = self._touching[_HUMAN] > 0
         c_o = self._touching[_OBSTACLE] > 0
@@ -780,17 +781,21 @@ class FieldSimulator(Simulator):
         """Apply ``action = [a, w]`` for one step (eq. 5a-5c), clipped to the bounds."""
         p = self.params
         u = np.asarray(action.u, dtype=float)
-        if u.shape != (2,) or not np.all(np.isfinite(u)):
+        a, w = u.tolist() if u.shape == (2,) else (math.nan, math.nan)
+        if not (math.isfinite(a) and math.isfinite(w)):
             raise ValueError(f"field: action must be 2 finite numbers [a, w], got {action.u!r}")
-        a = min(max(float(u[0]), p.accel_min), p.accel_max)  # eq. (6e)
-        w = min(max(float(u[1]), p.turn_rate_min), p.turn_rate_max)  # eq. (6f)
+        a = min(max(a, p.accel_min), p.accel_max)  # eq. (6e)
+        w = min(max(w, p.turn_rate_min), p.turn_rate_max)  # eq. (6f)
         x, y, th, v = self._robot
         dt = p.dt
         nx = x + v * math.cos(th) * dt  # eq. (5a)
         ny = y + v * math.sin(th) * dt
         nv = min(max(v + a * dt, 0.0), p.max_speed)  # eq. (5b), v >= 0
         nth = th + w * dt  # eq. (5c)
-        if p.stop_at_contact and v > 0:
+        # every point of the move is within its length of the start, whose distance to the
+        # nearest obstacle _place measured: with a margin, no point of it can touch one
+        clear = self._obstacle_distance - math.hypot(nx - x, ny - y) > p.robot_radius + 1e-6
+        if p.stop_at_contact and v > 0 and not clear:
             frac = self._free_fraction(x, y, nx, ny)
             if frac < 1.0:
                 nx, ny = x + frac * (nx - x), y + frac * (ny - y)
