@@ -365,11 +365,18 @@ class UnicycleSQP:
 
         Returns the merit, the cost (:meth:`cost`) and the largest row violation.
         """
-        cost = self.cost(self._prob, self._n, U, X)
+        n = self._n
+        if n < 8:  # :meth:`cost` with this solve's human reference as floats
+            dv = X[1 : n + 1, 3] - self._speed_n
+            u = U[:n].ravel()
+            pos, band = self._stage_costs(X[1 : n + 1].tolist(), self._human_n)
+            cost = float(pos + self.s.w_speed * (dv @ dv) + band + self.s.w_input * (u @ u))
+        else:
+            cost = self.cost(self._prob, n, U, X)
         v = self._row_violation(X)
         if not len(v):
             return cost, cost, 0.0
-        return cost + self.s.penalty * float(np.sum(v)), cost, float(np.max(v))
+        return cost + self.s.penalty * float(v.sum()), cost, float(v.max())
 
     def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
         """Coefficients and bounds of the checked distance rows as last built."""
@@ -469,6 +476,8 @@ class UnicycleSQP:
             t = self._by_horizon[n] = self._horizon_templates(n)
         self._t = t
         self._prob, self._n = prob, n
+        self._human_n = prob.human[1 : n + 1].tolist()
+        self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
         ipx = t["ipx"]
@@ -517,7 +526,8 @@ class UnicycleSQP:
             dtv = dt * v
             dvc, dvs = dtv * c, dtv * sn
             ndvc = -dvc
-            vals[self._dyn_idx] = np.column_stack([-dt * c, dvs, -dt * sn, ndvc])
+            d0, d1, d2, d3 = self._dyn_cols
+            vals[d0], vals[d1], vals[d2], vals[d3] = -dt * c, dvs, -dt * sn, ndvc
             lo[4 : 4 * N : 4] = up[4 : 4 * N : 4] = dvs * th  # dt v sin(th) th
             lo[5 : 4 * N : 4] = up[5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
 
@@ -614,6 +624,7 @@ class UnicycleSQP:
             raise AssertionError("checked rows must have one speed or two position entries")
         if len(self.dyn_lin):
             self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
+            self._dyn_cols = tuple(self._dyn_idx.T.copy())
         if self.r_epi >= 0:
             N = self.s.horizon
             f = first[self.r_epi : self.r_epi + 2 * N]
