@@ -6,8 +6,10 @@ At every control step the *same* problem (eq. 6) is also solved by IPOPT (CasADi
 once, parameters updated, warm-started from its shifted previous solution) at a matched
 tolerance: IPOPT's ``tol`` equals the SQP's relative stopping tolerance ``sqp_rtol`` (and
 ``--ipopt-tol`` sets another). Prints the time per plan beside the time spent inside OSQP
-(goal: a plan at most 2x the solver's time), the speed ratio against IPOPT (goal: SQP >= 3x
-faster) and the cost difference (goal: within 1 %).
+(goal: a plan at most 2x the solver's time; the ratio of the means, and the median of the
+per-plan ratios, which a plan preempted by other jobs on a loaded machine moves less), the
+speed ratio against IPOPT (goal: SQP >= 3x faster) and the cost difference (goal: within
+1 %).
 
 Run: ``.venv/bin/python bench/bench_mpc.py [--steps 80] [--objective 2014] [--ipopt-tol T]``
 """
@@ -81,7 +83,8 @@ def run(steps: int, objective: str, ipopt_tol: float | None = None) -> None:
     print(f"  SQP/OSQP : mean {ts.mean():7.2f} ms  median {np.median(ts):7.2f} ms  "
           f"max {ts.max():7.2f} ms  (SQP iterations mean {np.mean(iters):.1f})")  # fmt: skip
     print(f"  inside OSQP: mean {tq.mean():7.2f} ms per plan; plan / solver time "
-          f"{ts.mean() / tq.mean():.2f}x  (goal <= 2x)")  # fmt: skip
+          f"{ts.mean() / tq.mean():.2f}x  (goal <= 2x; median over plans "
+          f"{np.median(ts / tq):.2f}x)")  # fmt: skip
     print(f"  IPOPT    : mean {ti.mean():7.2f} ms  median {np.median(ti):7.2f} ms  "
           f"max {ti.max():7.2f} ms")  # fmt: skip
     print(f"  ratio IPOPT/SQP (mean time): {ti.mean() / ts.mean():.2f}x  (goal >= 3x)")

@@ -5,7 +5,9 @@ local workers and prints simulated seconds per wall second for each. With ``--ba
 it first runs the same measurement on the code and study file of git revision ``REV`` (taken
 with ``git archive`` into a temporary folder and imported in a subprocess instead of this
 checkout), so both lines come from one run on one machine, side by side, and prints the
-speed-up.
+speed-up. The 1-worker line also gives the CPU time of the process that ran the sessions:
+on a machine shared with other jobs the wall-clock rates move with their load (the two
+halves of a side-by-side run do not see the same load), the CPU time much less.
 
 Run: ``.venv/bin/python bench/bench_study.py [participants] [--baseline REV]``.
 """
@@ -41,7 +43,8 @@ exec(compile(Path(__file__ := sys.argv[0]).read_text(), __file__, "exec"))
 
 
 def measure(participants: int, study: Path, label: str) -> list[float]:
-    """Run ``study`` with 1 and 2 workers; print and return simulated s per wall s."""
+    """Run ``study`` with 1 and 2 workers; print and return simulated s per wall s (1 and 2
+    workers) and per CPU s of this process (1 worker: the sessions run in this process)."""
     from hristudy.core.executor import ExecutorConfig
     from hristudy.core.run import run_study
     from hristudy.core.study.resolve import resolve_study
@@ -49,21 +52,25 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
     plan = resolve_study(
         study.read_text(), source=study, overrides={"participants.count": participants}
     )
-    rates = []
+    rates, cpu_rate = [], None
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as out:
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             outcome = run_study(plan, Path(out) / "run", executor=ExecutorConfig(workers=workers))
-            wall = time.perf_counter() - start
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         simulated = float(outcome.table["duration"].sum())
         rates.append(simulated / wall)
+        extra = ""
+        if workers == 1:  # CPU time counts the work, not the other jobs on the machine
+            cpu_rate = simulated / cpu
+            extra = f" ({cpu:.1f} CPU s = {cpu_rate:.0f} simulated s per CPU s)"
         print(
             f"{label}accompany, {len(plan.sessions)} sessions, {workers} worker(s): "
             f"{simulated:.0f} simulated s in {wall:.1f} wall s = {simulated / wall:.0f} "
-            "simulated s per wall s",
+            f"simulated s per wall s{extra}",
             flush=True,
         )
-    return rates
+    return [*rates, cpu_rate]
 
 
 def baseline(rev: str, participants: int) -> list[float]:
@@ -103,9 +110,10 @@ def main() -> None:
     old = baseline(args.baseline, args.participants) if args.baseline else None
     new = measure(args.participants, study, "this checkout: " if old else "")
     if old:
+        cpu = f", {new[2] / old[2]:.2f}x (1 worker, CPU time)" if len(old) > 2 else ""
         print(
             f"speed-up over {args.baseline}: {new[0] / old[0]:.2f}x (1 worker), "
-            f"{new[1] / old[1]:.2f}x (2 workers)"
+            f"{new[1] / old[1]:.2f}x (2 workers){cpu}"
         )
 
 
