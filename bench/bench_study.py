@@ -5,9 +5,10 @@ local workers and prints simulated seconds per wall second for each. With ``--ba
 it first runs the same measurement on the code and study file of git revision ``REV`` (taken
 with ``git archive`` into a temporary folder and imported in a subprocess instead of this
 checkout), so both lines come from one run on one machine, side by side, and prints the
-speed-up. The 1-worker line also gives the CPU time of the process that ran the sessions:
-on a machine shared with other jobs the wall-clock rates move with their load (the two
-halves of a side-by-side run do not see the same load), the CPU time much less.
+speed-up. The 1-worker line also gives the CPU time of the process that ran the sessions
+and how much of it OSQP's solves took (the QP wrapper included): on a machine shared with
+other jobs the wall-clock rates move with their load (the two halves of a side-by-side run
+do not see the same load), the CPU time much less.
 
 Run: ``.venv/bin/python bench/bench_study.py [participants] [--baseline REV]``.
 """
@@ -15,6 +16,7 @@ Run: ``.venv/bin/python bench/bench_study.py [participants] [--baseline REV]``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import subprocess
 import sys
 import tarfile
@@ -54,7 +56,7 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
     )
     rates, cpu_rate = [], None
     for workers in (1, 2):
-        with tempfile.TemporaryDirectory() as out:
+        with tempfile.TemporaryDirectory() as out, _qp_clock() as qp_cpu:
             start, cpu = time.perf_counter(), time.process_time()
             outcome = run_study(plan, Path(out) / "run", executor=ExecutorConfig(workers=workers))
             wall, cpu = time.perf_counter() - start, time.process_time() - cpu
@@ -63,7 +65,10 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
         extra = ""
         if workers == 1:  # CPU time counts the work, not the other jobs on the machine
             cpu_rate = simulated / cpu
-            extra = f" ({cpu:.1f} CPU s = {cpu_rate:.0f} simulated s per CPU s)"
+            extra = (
+                f" ({cpu:.1f} CPU s = {cpu_rate:.0f} simulated s per CPU s, of which "
+                f"{qp_cpu[0]:.2f} CPU s in {qp_cpu[1]} OSQP solves)"
+            )
         print(
             f"{label}accompany, {len(plan.sessions)} sessions, {workers} worker(s): "
             f"{simulated:.0f} simulated s in {wall:.1f} wall s = {simulated / wall:.0f} "
@@ -71,6 +76,29 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
             flush=True,
         )
     return [*rates, cpu_rate]
+
+
+@contextlib.contextmanager
+def _qp_clock():
+    """CPU seconds and count of the MPC's OSQP solves in this process while in the block."""
+    from hristudy.plugins.mpc.qp import QPSolver
+
+    total = [0.0, 0]
+    original = QPSolver._solve_osqp
+
+    def timed(self, *args, **kwargs):
+        start = time.thread_time()
+        try:
+            return original(self, *args, **kwargs)
+        finally:
+            total[0] += time.thread_time() - start
+            total[1] += 1
+
+    QPSolver._solve_osqp = timed
+    try:
+        yield total
+    finally:
+        QPSolver._solve_osqp = original
 
 
 def baseline(rev: str, participants: int) -> list[float]:
