@@ -184,11 +184,13 @@ class QPSolver:
             self._osqp.update(q=q, l=lo, u=up, Px=self.P.data, Ax=self.A.data)
         if x0 is not None:
             (self._osqp if self._ext is None else self._ext).warm_start(x0, y0)
+        res = None  # the wrapper's result, when it solved
         if self._ext is not None:
             self._ext.solve()
             info = self._ext.info
         else:
-            info = self._osqp.solve(raise_error=False).info
+            res = self._osqp.solve(raise_error=False)
+            info = res.info
         status = info.status_val
         S = osqp.SolverStatus
         self.solve_time += info.run_time
@@ -196,7 +198,8 @@ class QPSolver:
             # retry once from a cold start with more iterations; never accept inaccuracy
             self.n_retries += 1
             self._osqp.update_settings(max_iter=10 * self.max_iter, warm_starting=False)
-            info = self._osqp.solve(raise_error=False).info
+            res = self._osqp.solve(raise_error=False)
+            info = res.info
             self._osqp.update_settings(max_iter=self.max_iter, warm_starting=True)
             self.solve_time += info.run_time
             status = info.status_val
@@ -212,7 +215,7 @@ class QPSolver:
             self.n_failures += 1
         if name != "solved":
             return QPResult(name, None, None, int(info.iter))
-        sol = self._ext.solution if self._ext is not None else self._osqp._solver.solution
+        sol = res if res is not None else self._ext.solution
         return QPResult(name, np.array(sol.x), np.array(sol.y), int(info.iter))
 
     def _second_opinion(self, q, lo, up) -> QPResult:

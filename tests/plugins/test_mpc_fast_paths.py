@@ -115,3 +115,25 @@ def test_field_skips_contact_substeps_only_where_no_contact_is_possible():
     path = np.array(fast)
     assert np.any(path[:, 3] == 0.0)  # it reached the disc and was stopped there
     assert np.all(np.hypot(*(path[:, :2] - DISC.center).T) >= DISC.radius + 0.3 - 1e-6)
+
+
+def test_osqp_compiled_calls_give_the_plans_of_the_public_api(monkeypatch):
+    # the QP wrapper calls OSQP's compiled solver directly; through osqp.OSQP's public
+    # update/solve (what it falls back to) every plan of a short closed loop is the same
+    from hristudy.plugins.mpc import qp
+    from hristudy.plugins.mpc.scene import rollout
+
+    def loop() -> np.ndarray:
+        mpc = MPCPlanner(objective="2014")
+        mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world(DISC))
+        robot, out = np.array([62.0, 12.0, 0.0, 1.0]), []
+        for k in range(12):
+            h = np.array([66.0 + 0.75 * k, 12.5]) + np.outer(np.arange(1, 6), [0.75, 0.0])
+            act = mpc.plan(0.5 * k, robot, Prediction(0.5 * k, 0.5, mean=h), None)
+            out.append(act.u)
+            robot = rollout(robot, act.u[None], 0.5)[1]
+        return np.array(out)
+
+    direct = loop()
+    monkeypatch.setattr(qp, "_extension", lambda solver: None)
+    np.testing.assert_array_equal(loop(), direct)
