@@ -24,6 +24,13 @@ model)::
 trial's start), ``n_G`` how many such trials, ``n_half`` the trait ``memory_half`` and ``s``
 the trait ``template_sd``. Before any trial every ``w_G`` is 0 (pure legibility inference).
 
+Viewpoint: with the world's ``mounting_deg`` set (0 or 180), the observer sees from the
+mounting's side (:mod:`.lattice`): ``Q~_t``, the start ``S``, the goals and the learned
+templates are the points where the lines of sight from its eye (``observer_eye``, default
+:func:`~.lattice.eye_position`) meet the goal plane ``x = lattice_centre[0]``, and the
+posterior above is computed there. With ``mounting_deg`` unset they are the 3-D positions (the
+posterior is then the same from every side).
+
 Perception: ``Q~_t = Q_t + n_t`` with ``n_t`` a first-order autoregressive noise (stationary
 SD ``perception_noise``, correlation time 0.2 s; assumed: people's estimate of a moving
 point is noisy and smooth), from the world stream, so episodes stay reproducible.
@@ -69,6 +76,7 @@ from .reach import (
     RobotView,
     trait_value,
 )
+from .lattice import eye_position, project_to_plane
 from .simulator import TRACKING_TRAITS, ArmParams, ArmSimulator, Point3
 
 __all__ = ["OBSERVER_TRAITS", "ArmObserverSimulator", "GoalObserver", "ObserverParams"]
@@ -127,6 +135,23 @@ class ObserverParams(ArmParams):
     memory_trials: int = param(
         50, ge=1, le=100000, doc="Trials over which a goal's template is a running mean."
     )
+    observer_eye: list[float] = param(
+        [],
+        doc="The observer's eye (m) when mounting_deg is set (empty: the mounting's, "
+        "docs/plugins/arm.md).",
+    )
+
+
+class View:
+    """The observer's view: lines of sight from ``eye`` onto the plane ``x = plane_x``."""
+
+    def __init__(self, eye: np.ndarray, plane_x: float) -> None:
+        self.eye = np.asarray(eye, dtype=float)
+        self.plane_x = float(plane_x)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Image of ``points`` ``(..., 3)`` on the plane (:func:`~.lattice.project_to_plane`)."""
+        return project_to_plane(points, self.eye, self.plane_x)
 
 
 class GoalObserver:
@@ -143,6 +168,8 @@ class GoalObserver:
     templates, counts : arrays
         The learned flange paths ``(n, _MEMORY_STEPS, 3)`` and trials seen per goal (read only).
     shoulder, forearm_length : for the forearm's elbow end.
+    view : View or None
+        What the observer sees of a 3-D point (None: the point itself).
     """
 
     def __init__(
@@ -155,6 +182,7 @@ class GoalObserver:
         counts: np.ndarray,
         *,
         forearm_length: float,
+        view: View | None = None,
     ) -> None:
         def tr(name: str) -> float:
             table = OBSERVER_TRAITS if name in OBSERVER_TRAITS else REACH_TRAITS
@@ -176,10 +204,13 @@ class GoalObserver:
         self.templates = templates
         self.weights = counts / (counts + self.half) if self.half > 0 else np.ones_like(counts)
         self.forearm_length = forearm_length
+        self.view = view
 
     def start(self, *, rng: np.random.Generator, world: World) -> None:
         """Reset the inference; the perception noise is drawn from ``rng`` (world stream)."""
         self.goals = np.asarray(world.goals, dtype=float)
+        # the goals as the observer sees them (the same array without a view)
+        self.seen_goals = self.goals if self.view is None else self.view(self.goals)
         if len(self.goals) != len(self.human_goals):
             raise ValueError(
                 f"observer: {len(self.human_goals)} human goals for {len(self.goals)} robot goals"
@@ -195,11 +226,13 @@ class GoalObserver:
         self._finished = False
 
     def infer(self, k: int, perceived: np.ndarray) -> np.ndarray:
-        """Goal posterior at step ``k`` from the perceived flange position (module docstring)."""
+        """Goal posterior at step ``k`` from the perceived flange position (module docstring;
+        ``perceived`` already in the observer's view)."""
         assert self._start is not None
+        goals = self.seen_goals
         logp = self.beta * (
-            np.linalg.norm(self._start - self.goals, axis=1)
-            - np.linalg.norm(perceived - self.goals, axis=1)
+            np.linalg.norm(self._start - goals, axis=1)
+            - np.linalg.norm(perceived - goals, axis=1)
         )
         m = self.templates[:, min(k, _MEMORY_STEPS - 1)]
         logp -= self.weights * ((perceived - m) ** 2).sum(axis=1) / (2 * self.sd**2)
@@ -210,14 +243,18 @@ class GoalObserver:
         """Perceive, infer, commit, reach."""
         k = self._k
         self._k += 1
+        view = self.view
         if self._start is None:
-            self._start = np.array(robot.ee, dtype=float)
+            self._start = self._ee0 = np.array(robot.ee, dtype=float)
+            if view is not None:
+                self._start = view(self._start)
         if self.guess < 0:
             a = self._a
             self._n = a * self._n + math.sqrt(1 - a * a) * self.noise * self._rng.standard_normal(3)
-            self.posterior = self.infer(k, robot.ee + self._n)
+            seen = robot.ee + self._n
+            self.posterior = self.infer(k, seen if view is None else view(seen))
             plain = np.linalg.norm(self.goals - robot.ee, axis=1).min() <= _PLAIN_DISTANCE
-            moved = float(np.linalg.norm(robot.ee - self._start)) >= _MOVED
+            moved = float(np.linalg.norm(robot.ee - self._ee0)) >= _MOVED
             if moved and (self.posterior.max() >= self.threshold or plain):
                 self.guess = int(self.posterior.argmax())
                 target = self.human_goals[self.guess]
@@ -268,8 +305,25 @@ class ArmObserverSimulator(ArmSimulator):
         else:
             hg = self._goals.copy()
             hg[:, 0] = 0.75
-            hg[:, 2] = 0.0
+            if not (p.goal_config or p.goal_cells):
+                hg[:, 2] = 0.0
+            # on the lattice the goals' heights tell them apart: the human's goal keeps the
+            # robot goal's height (a sphere in front of each robot goal, as in Figure 2)
         self.human_goals = hg
+        self.view: View | None = None
+        if p.mounting_deg is not None:
+            centre = np.array(p.lattice_centre, dtype=float)
+            eye = (
+                np.array(p.observer_eye, dtype=float)
+                if p.observer_eye
+                else eye_position(p.mounting_deg, centre)
+            )
+            if eye.shape != (3,) or abs(eye[0] - centre[0]) < 0.05:
+                raise ValueError(
+                    "arm-observer: observer_eye must be [x, y, z] at least 5 cm off the goal "
+                    f"plane x = {centre[0]:g}"
+                )
+            self.view = View(eye, centre[0])
         self.templates = np.zeros((n, _MEMORY_STEPS, 3))
         self.counts = np.zeros(n)
 
@@ -295,6 +349,7 @@ class ArmObserverSimulator(ArmSimulator):
             templates,
             self.counts.copy(),
             forearm_length=p.forearm_length,
+            view=self.view,
         )
 
     def _place(self) -> None:
@@ -315,6 +370,8 @@ class ArmObserverSimulator(ArmSimulator):
         n = min(len(ee), _MEMORY_STEPS)
         path[:n] = ee[:n]
         path[n:] = ee[n - 1]
+        if self.view is not None:  # the template is what the observer saw
+            path = self.view(path)
         g = int(np.linalg.norm(self._goals - ee[-1], axis=1).argmin())
         rate = 1.0 / min(self.counts[g] + 1.0, float(self.params.memory_trials))
         self.templates[g] += rate * (path - self.templates[g])

@@ -36,8 +36,19 @@ below ``collision_distance``. ``Truth.extra``: ``min_distance`` (m), ``closest_l
 The episode is done once the participant has finished and the flange is within
 ``goal_tolerance`` of the robot goal. With ``robot_goal = -2`` the planner chooses the goal
 (``info["robot_goal"]`` is None): ``robot_goal_distance`` is to the nearest goal and the flange
-has arrived when it is within ``goal_tolerance`` of one at below 2 cm/s. ``info["goal_plane"]``
-and ``info["mounting_deg"]`` describe the goal layout for task generalisation (paper 001).
+has arrived when it is within ``goal_tolerance`` of one at below 2 cm/s.
+
+Goal lattice and mounting (paper 001 Section 5.3, :mod:`.lattice`)
+-------------------------------------------------------------------
+``goal_config = "A"`` .. ``"D"`` (Figure 7) or ``goal_cells = [[column, row], ...]`` puts the
+goals on the cells of a 3 x 3 lattice on the vertical plane ``x = lattice_centre[0]``
+(``lattice_centre``, ``lattice_spacing``); ``info["goal_plane"]`` is then their lattice
+coordinates ``(column, row) / 2``. Without them the goals are ``goals`` (or the model's) and
+``info["goal_plane"]`` is the ``goal_plane`` parameter (default a row 0, 0.5, 1, ... at height
+0, which describes the LWR 4's default goals). ``mounting_deg`` (0: robot on the human's side,
+180: opposite) is ``info["mounting_deg"]`` (0 when unset); the robot stays where it is, and
+the ``arm-observer`` world watches from the mounting's side (:mod:`.lattice`). Left unset, the
+world is exactly the one before these options existed.
 """
 
 from __future__ import annotations
@@ -53,6 +64,8 @@ from hristudy.core.components import Simulator, Trait
 from hristudy.core.params import ParameterError, ParamSchema, param
 from hristudy.core.types import Action, Participant, Polygon, Truth, World
 
+from .lattice import CONFIGURATIONS, DEFAULT_CENTRE, DEFAULT_SPACING, cell_positions
+from .lattice import configuration_cells, lattice_coordinates
 from .models import MODELS, ArmModel
 from .reach import REACH_TRAITS, HandPolicy, ReachingParticipant, RobotView, trait_value
 
@@ -117,8 +130,24 @@ class ArmParams(ParamSchema):
         doc="Lattice coordinates (horizontal, vertical) of the goals for task "
         "generalisation (paper 001 Section 5.3; empty: a row 0, 0.5, 1, ... at height 0).",
     )
-    mounting_deg: float = param(
-        0.0, ge=0.0, le=180.0, doc="Robot-human relative mounting angle (0 or 180 deg, 001)."
+    mounting_deg: float | None = param(
+        None,
+        ge=0.0,
+        le=180.0,
+        doc="Robot-human relative mounting angle: 0 (robot on the human's side) or 180 deg "
+        "(opposite); sets where arm-observer watches from (unset: info 0, no viewpoint).",
+    )
+    goal_config: Literal["", "A", "B", "C", "D"] = param(
+        "", doc="Goals on the lattice cells of a Figure 7 configuration of paper 001 ('': none)."
+    )
+    goal_cells: list[list[int]] = param(
+        [], doc="Goals on these lattice cells [[column, row], ...], each 0..2 (empty: none)."
+    )
+    lattice_centre: Point3 = param(
+        list(DEFAULT_CENTRE), doc="Table-frame position of the lattice's middle cell (m)."
+    )
+    lattice_spacing: float = param(
+        DEFAULT_SPACING, gt=0.0, le=0.5, doc="Distance between neighbouring lattice cells (m)."
     )
     goal_tolerance: float = param(
         0.02, gt=0, le=1.0, doc="Flange within this of the robot goal counts as arrived (m)."
@@ -157,8 +186,15 @@ class ArmSimulator(Simulator):
         super().__init__(**params)
         p = self.params
         self.model: ArmModel = MODELS[p.model]
-        goals = np.array(p.goals, dtype=float) if p.goals else self.model.goals.copy()
+        cells = _lattice_cells(p)
+        if cells is not None:
+            goals = cell_positions(cells, np.array(p.lattice_centre), p.lattice_spacing)
+        else:
+            goals = np.array(p.goals, dtype=float) if p.goals else self.model.goals.copy()
         self._goals = goals.reshape(-1, 3)
+        self._plane = (
+            lattice_coordinates(cells).tolist() if cells is not None else list(p.goal_plane)
+        )
         self._build_scene()
 
     @classmethod
@@ -172,7 +208,24 @@ class ArmSimulator(Simulator):
         """
         p = super().validate_params(params, where)
         where = where or f"{cls.kind} {cls.name!r}"
-        n = len(p.goals) if p.goals else len(MODELS[p.model].goals)
+        problems = []
+        if p.mounting_deg is not None and p.mounting_deg not in (0.0, 180.0):
+            problems.append(f"{where}.mounting_deg: must be 0 or 180, got {p.mounting_deg:g}")
+        if p.goal_config and p.goal_cells:
+            problems.append(f"{where}.goal_cells: give goal_config or goal_cells, not both")
+        lattice = bool(p.goal_config or p.goal_cells)
+        for key in ("goals", "goal_plane"):
+            if lattice and getattr(p, key):
+                problems.append(f"{where}.{key}: the lattice (goal_config/goal_cells) sets it")
+        bad = [c for c in p.goal_cells if len(c) != 2 or not all(0 <= v <= 2 for v in c)]
+        if bad:
+            problems.append(f"{where}.goal_cells: cells are [column, row] in 0..2, got {bad}")
+        if problems:
+            raise ParameterError(problems)
+        if lattice:
+            n = len(CONFIGURATIONS[p.goal_config]) if p.goal_config else len(p.goal_cells)
+        else:
+            n = len(p.goals) if p.goals else len(MODELS[p.model].goals)
         problems = [
             f"{where}.{key}: must be -1 or a goal index < {n}, got {getattr(p, key)}"
             for key in ("robot_goal", "human_goal")
@@ -255,14 +308,14 @@ class ArmSimulator(Simulator):
             self._robot_goal_list = self._robot_goal.tolist()
         self._robot_goal_index = g
         n = len(self._goals)
-        plane = p.goal_plane or [[0.5 * i, 0.0] for i in range(n)]
+        plane = self._plane or [[0.5 * i, 0.0] for i in range(n)]
         if len(plane) != n:
             raise ValueError(f"arm: goal_plane has {len(plane)} rows for {n} goals")
         info = self.model.info() | {
             "robot_goal": None if self._robot_goal is None else self._robot_goal.copy(),
             "robot_goal_index": g,
             "goal_plane": [list(map(float, row)) for row in plane],
-            "mounting_deg": float(p.mounting_deg),
+            "mounting_deg": 0.0 if p.mounting_deg is None else float(p.mounting_deg),
             "goal_tolerance": p.goal_tolerance,
             "collision_distance": p.collision_distance,
             "action": p.action,
@@ -411,6 +464,15 @@ class ArmSimulator(Simulator):
         if "_q" in state:  # pickled mid-episode: restore the arm and the human shapes
             self._scene.set_state(self._q, self._qdot)
             self._scene.place_human(self._hand.position, self._hand.elbow)
+
+
+def _lattice_cells(p: ArmParams) -> np.ndarray | None:
+    """The goals' lattice cells (n, 2), or None when the goals are not on the lattice."""
+    if p.goal_config:
+        return np.array(configuration_cells(p.goal_config), dtype=int)
+    if p.goal_cells:
+        return np.array(p.goal_cells, dtype=int).reshape(-1, 2)
+    return None
 
 
 _REST_SPEED = 0.02  # m/s: with robot_goal = -2 the flange must be this slow to have arrived
