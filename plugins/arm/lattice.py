@@ -12,9 +12,10 @@ In the table frame a cell is at::
     p(u, v) = centre + 2 s ((u - 0.5) e_y + (v - 0.5) e_z)
 
 with ``centre`` the middle cell and ``s`` the spacing between neighbouring cells (m). The
-defaults (``centre`` (1.00, -0.05, 0.30) m: on the authors' goal plane x = 1.00 m, 15 cm to
--y of their middle goal, where the straight reach from the start pose to every cell keeps at
-least 14 deg from the joint limits; ``s`` 0.15 m: goals 15 cm apart in a row, 21 cm on a
+defaults (``centre`` (1.00, 0.00, 0.33) m: on the authors' goal plane x = 1.00 m, 10 cm to
+-y of their middle goal and 8 cm higher, where the straight reach from the start pose with the
+DMP planners' truncated pseudo-inverse ends on every cell and keeps at least 12 deg from the
+joint limits; further to -y or lower the truncation leaves the lower-left cells short; ``s`` 0.15 m: goals 15 cm apart in a row, 21 cm on a
 diagonal, within the "around 20 cm" the paper's Section 6 gives for the LWR 4's small
 workspace) are assumed; every cell is reachable from the start pose within the joint limits
 (``tests/plugins/arm/test_lattice.py``).
@@ -39,7 +40,7 @@ reach does not change; what changes is where the observer watches from (:func:`e
   shoulder is at (0.30, -0.20, 0.45) m), facing the robot (assumed);
 * 0 (same side): the eye is beside the robot, looking at the goal plane the way the robot
   reaches: ``eye_180`` turned by 180 deg about the vertical axis through the lattice centre,
-  (1.75, -0.10, 0.70) m with the default centre (assumed).
+  (1.75, 0.00, 0.70) m with the default centre (assumed).
 
 Both eyes are 0.75 m from the goal plane. The observer perceives the flange in its view plane
 (:func:`project_to_plane`): the point where the line of sight from the eye through the flange
@@ -75,7 +76,7 @@ CONFIGURATIONS: dict[str, tuple[tuple[int, int], ...]] = {
 }
 """Figure 7's goal configurations as ``(column, row)`` cells of G1, G2, G3 (module docstring)."""
 
-DEFAULT_CENTRE: tuple[float, float, float] = (1.00, -0.05, 0.30)
+DEFAULT_CENTRE: tuple[float, float, float] = (1.00, 0.00, 0.33)
 """Table-frame position of the middle cell (m), assumed (module docstring)."""
 
 DEFAULT_SPACING: float = 0.15
