@@ -37,7 +37,9 @@ point is noisy and smooth), from the world stream, so episodes stay reproducible
 
 Commitment and reach: once the flange has moved 1 cm from its start, the first step at which
 ``max_G P(G) >= confidence_threshold``, or, if that never happens, when the flange is within
-3 cm of a goal (the robot's goal is then plain), the observer commits to ``argmax P``;
+3 cm of a goal (the robot's goal is then plain), or, with ``commit_at_rest`` > 0, once the
+flange has rested (below 2 cm/s) for ``commit_at_rest`` s (the robot has stopped short of its
+goal: the human guesses from what it saw), the observer commits to ``argmax P``;
 ``reaction_time`` later it starts a minimum-jerk reach (:class:`~.reach.MinimumJerkReach`,
 mean speed ``reach_speed``) from its rest position to its own goal of the same index, dwells
 ``dwell_time`` and is done (it does not return).
@@ -122,6 +124,7 @@ _MEMORY_STEPS = 600  # template samples (6 s at 10 ms); later steps use the last
 _NOISE_TAU = 0.2  # s, correlation time of the perception noise
 _PLAIN_DISTANCE = 0.03  # m: a flange this close to a goal makes the goal plain
 _MOVED = 0.01  # m: the observer commits only once the flange has visibly moved
+_REST_SPEED = 0.02  # m/s: a flange slower than this is at rest (commit_at_rest)
 
 
 class ObserverParams(ArmParams):
@@ -134,6 +137,13 @@ class ObserverParams(ArmParams):
     )
     memory_trials: int = param(
         50, ge=1, le=100000, doc="Trials over which a goal's template is a running mean."
+    )
+    commit_at_rest: float = param(
+        0.0,
+        ge=0.0,
+        le=10.0,
+        doc="Commit after the flange, having moved, rests this long (s) short of every goal "
+        "(0: never; then a robot stalled off its goal leaves the observer waiting).",
     )
     observer_eye: list[float] = param(
         [],
@@ -183,6 +193,7 @@ class GoalObserver:
         *,
         forearm_length: float,
         view: View | None = None,
+        commit_at_rest: float = 0.0,
     ) -> None:
         def tr(name: str) -> float:
             table = OBSERVER_TRAITS if name in OBSERVER_TRAITS else REACH_TRAITS
@@ -205,6 +216,7 @@ class GoalObserver:
         self.weights = counts / (counts + self.half) if self.half > 0 else np.ones_like(counts)
         self.forearm_length = forearm_length
         self.view = view
+        self.commit_at_rest = float(commit_at_rest)
 
     def start(self, *, rng: np.random.Generator, world: World) -> None:
         """Reset the inference; the perception noise is drawn from ``rng`` (world stream)."""
@@ -224,6 +236,7 @@ class GoalObserver:
         self.posterior = np.full(len(self.goals), 1.0 / len(self.goals))
         self._reach: MinimumJerkReach | None = None
         self._finished = False
+        self._rest_since: float | None = None
 
     def infer(self, k: int, perceived: np.ndarray) -> np.ndarray:
         """Goal posterior at step ``k`` from the perceived flange position (module docstring;
@@ -255,7 +268,15 @@ class GoalObserver:
             self.posterior = self.infer(k, seen if view is None else view(seen))
             plain = np.linalg.norm(self.goals - robot.ee, axis=1).min() <= _PLAIN_DISTANCE
             moved = float(np.linalg.norm(robot.ee - self._ee0)) >= _MOVED
-            if moved and (self.posterior.max() >= self.threshold or plain):
+            rested = False
+            if self.commit_at_rest > 0.0:
+                v = robot.ee_velocity
+                if moved and float(np.sqrt(v @ v)) < _REST_SPEED:
+                    self._rest_since = t if self._rest_since is None else self._rest_since
+                    rested = t - self._rest_since >= self.commit_at_rest
+                else:
+                    self._rest_since = None
+            if moved and (self.posterior.max() >= self.threshold or plain or rested):
                 self.guess = int(self.posterior.argmax())
                 target = self.human_goals[self.guess]
                 duration = max(float(np.linalg.norm(target - self.rest)) / self.speed, 1e-3)
@@ -350,6 +371,7 @@ class ArmObserverSimulator(ArmSimulator):
             self.counts.copy(),
             forearm_length=p.forearm_length,
             view=self.view,
+            commit_at_rest=p.commit_at_rest,
         )
 
     def _place(self) -> None:
