@@ -46,9 +46,10 @@ goals on the cells of a 3 x 3 lattice on the vertical plane ``x = lattice_centre
 coordinates ``(column, row) / 2``. Without them the goals are ``goals`` (or the model's) and
 ``info["goal_plane"]`` is the ``goal_plane`` parameter (default a row 0, 0.5, 1, ... at height
 0, which describes the LWR 4's default goals). ``mounting_deg`` (0: robot on the human's side,
-180: opposite) is ``info["mounting_deg"]`` (0 when unset); the robot stays where it is, and
-the ``arm-observer`` world watches from the mounting's side (:mod:`.lattice`). Left unset, the
-world is exactly the one before these options existed.
+180: opposite) is ``info["mounting_deg"]``; the robot stays where it is, and the
+``arm-observer`` world watches from the mounting's side (:mod:`.lattice`). Left unset, the
+world is exactly the one before these options existed: the seated human faces the robot across
+the table, so ``info["mounting_deg"]`` is 180, and the observer infers from 3-D positions.
 """
 
 from __future__ import annotations
@@ -135,7 +136,8 @@ class ArmParams(ParamSchema):
         ge=0.0,
         le=180.0,
         doc="Robot-human relative mounting angle: 0 (robot on the human's side) or 180 deg "
-        "(opposite); sets where arm-observer watches from (unset: info 0, no viewpoint).",
+        "(opposite); sets where arm-observer watches from (unset: info 180, the seated human "
+        "facing the robot, and no viewpoint).",
     )
     goal_config: Literal["", "A", "B", "C", "D"] = param(
         "", doc="Goals on the lattice cells of a Figure 7 configuration of paper 001 ('': none)."
@@ -315,7 +317,8 @@ class ArmSimulator(Simulator):
             "robot_goal": None if self._robot_goal is None else self._robot_goal.copy(),
             "robot_goal_index": g,
             "goal_plane": [list(map(float, row)) for row in plane],
-            "mounting_deg": 0.0 if p.mounting_deg is None else float(p.mounting_deg),
+            # unset: the human faces the robot across the table (opposite, 180 deg)
+            "mounting_deg": 180.0 if p.mounting_deg is None else float(p.mounting_deg),
             "goal_tolerance": p.goal_tolerance,
             "collision_distance": p.collision_distance,
             "action": p.action,

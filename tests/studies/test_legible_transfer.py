@@ -53,7 +53,7 @@ def _reduced_test(tmp_path: Path) -> Path:
         ("habituation_trials = 30, n_updates = 10", "habituation_trials = 0, n_updates = 2, "
          "rollouts_per_goal = 1"),
         ("trials = 180", "trials = 6"),
-        ("count = 8\n", "count = 2\n"),
+        ("count = 6\n", "count = 2\n"),
         (UPDATES, "[0, 1, 2, 3, 4, 5]"),
         (FIRST_HAB, "[0, 1, 2]"),
         (SECOND_HAB, "[3, 4, 5]"),

@@ -110,3 +110,40 @@ def test_wrong_guesses_happen_with_a_low_threshold_and_noisy_perception():
         world, truths = _episode(sim, 1, traits, seed=seed, speed=0.4)
         wrong += ArmObserver().compute(_Record(world, truths, 1))["wrong_prediction"]
     assert 0 < wrong < 12
+
+
+@pytest.mark.parametrize("rest", [0.0, 0.5])
+def test_commit_at_rest_guesses_when_the_robot_stalls_short_of_every_goal(rest):
+    from hristudy.plugins.arm.observer import ArmObserverSimulator as Sim
+
+    sim = Sim(robot_goal=-2, commit_at_rest=rest)
+    traits = dict(EXACT, confidence_threshold=1.0)  # never confident enough by itself
+    world = sim.reset(
+        rng=np.random.default_rng(0),
+        sensor_rng=np.random.default_rng(1),
+        participant=Participant(0, traits=traits),
+    )
+    info = world.info
+    # 10 cm short of goal 1 on the line from the start: off every goal by more than 3 cm
+    x0 = sim.truth().robot[14:17]
+    stop = world.goals[1] + 0.10 * (x0 - world.goals[1]) / np.linalg.norm(x0 - world.goals[1])
+    t_rest, committed = None, None
+    for _ in range(600):
+        tr = sim.truth()
+        q, x = tr.robot[:7], tr.robot[14:17]
+        v = stop - x
+        n = np.linalg.norm(v)
+        v = v / n * min(0.2, 5 * n) if n > 1e-9 else v
+        J = jacobian(info["dh"], q, info["base"], info["flange"], position_only=True)
+        sim.step(Action(dls(J, v, 0.01)))
+        tr = sim.truth()
+        if t_rest is None and np.linalg.norm(tr.extra["ee_velocity"]) < 0.02 and tr.t > 0.5:
+            t_rest = tr.t
+        if committed is None and tr.extra["observer_committed"]:
+            committed = tr.t
+    assert np.linalg.norm(world.goals - tr.robot[14:17], axis=1).min() > 0.05
+    if rest == 0.0:
+        assert committed is None
+    else:
+        assert t_rest is not None and committed == pytest.approx(t_rest + 0.5, abs=0.011)
+        assert tr.extra["observer_guess"] == 1.0

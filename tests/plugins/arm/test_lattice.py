@@ -139,7 +139,7 @@ def test_defaults_keep_the_legacy_world():
     )
     assert np.array_equal(world.goals, LWR4.goals)
     assert world.info["goal_plane"] == [[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]
-    assert world.info["mounting_deg"] == 0.0
+    assert world.info["mounting_deg"] == 180.0  # the human faces the robot
     assert sim.view is None and sim._human.view is None
     assert np.array_equal(sim.human_goals[:, 2], [0.0, 0.0, 0.0])
 

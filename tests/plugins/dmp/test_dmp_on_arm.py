@@ -60,4 +60,4 @@ def test_a_trial_on_the_arm_reaches_the_planners_goal_and_reports_its_row():
     exported = planner.export()
     assert exported["weights"].shape == (3, 3, 5)
     assert np.allclose(exported["start"], _ee_start(world.info))
-    assert exported["goal_plane"].shape == (3, 2) and float(exported["mounting_deg"]) == 0.0
+    assert exported["goal_plane"].shape == (3, 2) and float(exported["mounting_deg"]) == 180.0
