@@ -15,9 +15,10 @@ with ``centre`` the middle cell and ``s`` the spacing between neighbouring cells
 defaults (``centre`` (1.00, 0.00, 0.33) m: on the authors' goal plane x = 1.00 m, 10 cm to
 -y of their middle goal and 8 cm higher, where the straight reach from the start pose with the
 DMP planners' truncated pseudo-inverse ends on every cell and keeps at least 12 deg from the
-joint limits; further to -y or lower the truncation leaves the lower-left cells short; ``s`` 0.15 m: goals 15 cm apart in a row, 21 cm on a
-diagonal, within the "around 20 cm" the paper's Section 6 gives for the LWR 4's small
-workspace) are assumed; every cell is reachable from the start pose within the joint limits
+joint limits, while further to -y or lower the truncation leaves the lower-left cells short;
+``s`` 0.15 m: goals 15 cm apart in a row, 21 cm on a diagonal, within the "around 20 cm" the
+paper's Section 6 gives for the LWR 4's small workspace) are assumed; every cell is reachable
+from the start pose within the joint limits
 (``tests/plugins/arm/test_lattice.py``).
 
 Configurations of Figure 7 (goals G1, G2, G3 in index order), from the paper's text: A a

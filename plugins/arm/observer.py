@@ -70,6 +70,7 @@ from hristudy.core.components import Trait
 from hristudy.core.params import ParamSchema, param
 from hristudy.core.types import Participant, TrialOutcome, World
 
+from .lattice import eye_position, project_to_plane
 from .reach import (
     PHASES,
     REACH_TRAITS,
@@ -78,7 +79,6 @@ from .reach import (
     RobotView,
     trait_value,
 )
-from .lattice import eye_position, project_to_plane
 from .simulator import TRACKING_TRAITS, ArmParams, ArmSimulator, Point3
 
 __all__ = ["OBSERVER_TRAITS", "ArmObserverSimulator", "GoalObserver", "ObserverParams"]
@@ -244,8 +244,7 @@ class GoalObserver:
         assert self._start is not None
         goals = self.seen_goals
         logp = self.beta * (
-            np.linalg.norm(self._start - goals, axis=1)
-            - np.linalg.norm(perceived - goals, axis=1)
+            np.linalg.norm(self._start - goals, axis=1) - np.linalg.norm(perceived - goals, axis=1)
         )
         m = self.templates[:, min(k, _MEMORY_STEPS - 1)]
         logp -= self.weights * ((perceived - m) ** 2).sum(axis=1) / (2 * self.sd**2)

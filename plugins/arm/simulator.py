@@ -65,8 +65,14 @@ from hristudy.core.components import Simulator, Trait
 from hristudy.core.params import ParameterError, ParamSchema, param
 from hristudy.core.types import Action, Participant, Polygon, Truth, World
 
-from .lattice import CONFIGURATIONS, DEFAULT_CENTRE, DEFAULT_SPACING, cell_positions
-from .lattice import configuration_cells, lattice_coordinates
+from .lattice import (
+    CONFIGURATIONS,
+    DEFAULT_CENTRE,
+    DEFAULT_SPACING,
+    cell_positions,
+    configuration_cells,
+    lattice_coordinates,
+)
 from .models import MODELS, ArmModel
 from .reach import REACH_TRAITS, HandPolicy, ReachingParticipant, RobotView, trait_value
 

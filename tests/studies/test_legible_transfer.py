@@ -50,8 +50,10 @@ def _reduced_train(tmp_path: Path) -> Path:
 def _reduced_test(tmp_path: Path) -> Path:
     text = (STUDIES / "legible_transfer.toml").read_text()
     for old, new in (
-        ("habituation_trials = 30, n_updates = 10", "habituation_trials = 0, n_updates = 2, "
-         "rollouts_per_goal = 1"),
+        (
+            "habituation_trials = 30, n_updates = 10",
+            "habituation_trials = 0, n_updates = 2, rollouts_per_goal = 1",
+        ),
         ("trials = 180", "trials = 6"),
         ("count = 6\n", "count = 2\n"),
         (UPDATES, "[0, 1, 2, 3, 4, 5]"),
@@ -90,7 +92,9 @@ def test_transfer_reduced(tmp_path):
     layouts = {(e["condition"], tuple(map(tuple, e["arrays"]["goal_plane"]))) for e in exports}
     for e in exports:
         config, side = e["condition"].split("-")
-        assert np.array_equal(e["arrays"]["goal_plane"], lattice_coordinates(CONFIGURATIONS[config]))
+        assert np.array_equal(
+            e["arrays"]["goal_plane"], lattice_coordinates(CONFIGURATIONS[config])
+        )
         assert float(e["arrays"]["mounting_deg"]) == (0.0 if side == "same" else 180.0)
     assert len(layouts) == 6
     # the fit reads only the runs: twice the same bytes; 6 cases identify all 6 coefficients
@@ -117,7 +121,9 @@ def test_defaults_give_mains_numbers(tmp_path):
     main's code, commit 4c1dcac)."""
     _copy_artifacts(tmp_path)
     text = (STUDIES / "legible_adapt.toml").read_text()
-    text = text.replace("habituation_trials = 30, n_updates = 10", "habituation_trials = 3, n_updates = 1")
+    text = text.replace(
+        "habituation_trials = 30, n_updates = 10", "habituation_trials = 3, n_updates = 1"
+    )
     text = text.replace("trials = 180", "trials = 18")
     study = tmp_path / "adapt.toml"
     study.write_text(text)

@@ -41,7 +41,9 @@ def test_figure_7_features_match_the_papers_examples():
     assert np.allclose(_features("B")[1][2:4], [90.0, -90.0])
     assert np.allclose(_features("C", 180.0)[1], [math.sqrt(0.5)] * 2 + [45.0, -135.0, 180.0])
     # D (assumed triangle): G1 on top sees G2 and G3 below at +-26.6 deg from the vertical
-    assert np.allclose(_features("D")[0][:4], [math.sqrt(1.25)] * 2 + [-116.565, -63.435], atol=1e-3)
+    assert np.allclose(
+        _features("D")[0][:4], [math.sqrt(1.25)] * 2 + [-116.565, -63.435], atol=1e-3
+    )
     assert len({CONFIGURATIONS[c] for c in "ABCD"}) == 4
 
 
@@ -50,7 +52,7 @@ def test_cells_by_hand():
     assert np.allclose(lattice_coordinates([[0, 0], [2, 1]]), [[0, 0], [1, 0.5]])
     p = cell_positions([[0, 0], [1, 1], [2, 2], [2, 0]], c, s)
     assert np.allclose(p, [[1.0, -0.1, 0.1], [1.0, 0.1, 0.3], [1.0, 0.3, 0.5], [1.0, 0.3, 0.1]])
-    with pytest.raises(ValueError, match="0..2"):
+    with pytest.raises(ValueError, match=r"0\.\.2"):
         lattice_coordinates([[3, 0]])
 
 
@@ -113,7 +115,9 @@ def test_goal_config_sets_goals_and_goal_plane():
 
     sim = ArmSimulator(goal_config="C", mounting_deg=180.0, robot_goal=-2)
     world = sim.reset(
-        rng=np.random.default_rng(0), sensor_rng=np.random.default_rng(0), participant=Participant(0)
+        rng=np.random.default_rng(0),
+        sensor_rng=np.random.default_rng(0),
+        participant=Participant(0),
     )
     assert world.info["goal_plane"] == [[1.0, 1.0], [0.5, 0.5], [0.0, 0.0]]
     assert np.allclose(world.goals[1], DEFAULT_CENTRE)
@@ -135,7 +139,9 @@ def test_defaults_keep_the_legacy_world():
 
     sim = ArmObserverSimulator()
     world = sim.reset(
-        rng=np.random.default_rng(0), sensor_rng=np.random.default_rng(0), participant=Participant(0)
+        rng=np.random.default_rng(0),
+        sensor_rng=np.random.default_rng(0),
+        participant=Participant(0),
     )
     assert np.array_equal(world.goals, LWR4.goals)
     assert world.info["goal_plane"] == [[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]
