@@ -197,3 +197,15 @@ def test_the_mounting_changes_what_the_observer_sees():
 
 def _start_flange():
     return fk(LWR4.dh, LWR4.start_q, LWR4.base, LWR4.flange)[:3, 3]
+
+
+def test_the_lattice_observer_world_conforms():
+    pytest.importorskip("dartpy")
+    from hristudy.core.registry import load_plugins
+    from hristudy.core.testing import check_component
+    from hristudy.plugins.arm.observer import ArmObserverSimulator
+
+    params = {"goal_config": "D", "mounting_deg": 0.0, "commit_at_rest": 0.5, "robot_goal": 1}
+    check_component(
+        (ArmObserverSimulator, params), registry=load_plugins(autoload=False).registry
+    )
