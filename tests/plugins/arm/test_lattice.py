@@ -206,6 +206,4 @@ def test_the_lattice_observer_world_conforms():
     from hristudy.plugins.arm.observer import ArmObserverSimulator
 
     params = {"goal_config": "D", "mounting_deg": 0.0, "commit_at_rest": 0.5, "robot_goal": 1}
-    check_component(
-        (ArmObserverSimulator, params), registry=load_plugins(autoload=False).registry
-    )
+    check_component((ArmObserverSimulator, params), registry=load_plugins(autoload=False).registry)
