@@ -7,7 +7,10 @@ Usage::
 Prints, per condition of the test run (``trained``, ``untrained``), the mean of ``planner.V``
 and ``planner.V_pred`` per PIBBO update (habituation left out) with 95 % t intervals across
 participants, and the percent changes first -> last and first -> second update; for the
-training run the same first -> last changes per case. Writes
+training run the same changes per case, and how well the shipped regression
+(``studies/legible_transfer_regression.npz``) fits the training run's exported weights (R^2
+over all goal policies and weights, and the largest change of a weight between the two
+mountings, 180 x its mounting coefficient). Writes
 ``docs/replications/img/legible_transfer_cost.png`` (the paper's Figure 9: both groups' costs
 over the updates with CI bands).
 """
@@ -17,10 +20,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from legible_figures import IMG, per_update
+
+from hristudy.core.results import RunFolder
+from hristudy.plugins.dmp.regression import WeightRegression, configuration_features
+
+REGRESSION = Path(__file__).resolve().parents[2] / "studies" / "legible_transfer_regression.npz"
 
 
 def _print(table: pd.DataFrame, column: str) -> pd.DataFrame:
@@ -63,6 +72,24 @@ def main(runs: list[str]) -> None:
         train = pd.read_csv(Path(run) / "episodes.csv", keep_default_na=False)
         for column in ("planner.V", "planner.V_pred"):
             _print(train, column)
+        reg = WeightRegression.load(REGRESSION)
+        exports = RunFolder(run).load_exports("planner")
+        X = np.concatenate(
+            [
+                configuration_features(
+                    e["arrays"]["goal_plane"], float(e["arrays"]["mounting_deg"])
+                )
+                for e in exports
+            ]
+        )
+        Y = np.concatenate([e["arrays"]["weights"] for e in exports]).reshape(len(X), -1)
+        fit = reg.predict(X).reshape(len(X), -1)
+        r2 = 1 - ((Y - fit) ** 2).sum() / ((Y - Y.mean(axis=0)) ** 2).sum()
+        print(
+            f"regression: {len(X)} goal policies, rank {reg.rank}, R^2 = {r2:.3f}, largest "
+            f"|weight| {np.abs(Y).max():.1f}, largest mounting effect "
+            f"{180 * np.abs(reg.coef[-1]).max():.1f}"
+        )
 
 
 if __name__ == "__main__":
