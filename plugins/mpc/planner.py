@@ -15,6 +15,7 @@ from hristudy.core.types import Action, Estimate, Participant, Prediction, Timin
 from .geometry import Shapes, separation
 from .scene import Limits, chance_margin, human_reference, limits_from
 from .sqp import Problem, Settings, UnicycleSQP
+from .yielding import brake_control, filter_control, human_state
 
 # Used in .qp when solving; named here so the registry knows what ``mpc`` needs.
 osqp = lazy_import("osqp", install="hristudy[field]")
@@ -45,7 +46,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 # The planner preset "safe" (beyond the paper) on top of the objective's values.
-SAFE: dict[str, Any] = {"safety_model": "chance"}
+SAFE: dict[str, Any] = {"safety_model": "fixed", "yield_model": "ssm"}
+# What the preset "paper" resolves these to (the replication's MPC).
+PAPER: dict[str, Any] = {"safety_model": "fixed", "yield_model": "off"}
 
 
 def _preset(doc: str) -> str:
@@ -115,6 +118,24 @@ class MPCParams(ParamSchema):
         le=50,
         doc="Stages 1..chance_stages get the chance constraint: those the robot reaches "
         "before the plan is renewed and it can react (later stages are re-planned).",
+    )
+    yield_model: Literal["off", "ssm"] | None = param(
+        None,
+        doc="None: the preset's ('paper': off, 'safe': ssm). 'ssm': the yield layer "
+        "(mpc.yielding): the first control is kept only if, held for dt and followed by "
+        "braking at a_lb, the robot's path keeps the ISO/TS 15066 protective separation from "
+        "the estimated human (who may stop at any time); otherwise the robot brakes "
+        "(Action.info 'yield').",
+    )
+    yield_risk: float = param(
+        0.001,
+        gt=0.0,
+        lt=0.5,
+        doc="Yield layer: one-sided probability that the human lies more than Z = "
+        "Phi^-1(1 - yield_risk) sigma_n towards the robot (sigma_n: the estimate's position "
+        "std along the robot-human direction); 0.001 (Z = 3.09 sigma_n) chosen on the "
+        "closed-loop seeds 0..19 (0.005: 68 % in band, closest pass 0.73 m; 0.001: 66 %, "
+        "0.79 m; 0.03: a contact).",
     )
     chance_cap: float = param(
         2.0, ge=0.0, doc="Largest chance-constraint addition to the safety distance (m)."
@@ -242,8 +263,8 @@ class MPCParams(ParamSchema):
         value = getattr(self, key)
         if value is not None:
             return value
-        if key == "safety_model":
-            return SAFE[key] if self.preset == "safe" else "fixed"
+        if key in PAPER:
+            return SAFE[key] if self.preset == "safe" else PAPER[key]
         if self.preset == "safe" and key in SAFE:
             return SAFE[key]
         return PRESETS[self.objective][key]
@@ -321,6 +342,7 @@ class MPCPlanner(Planner):
         self._previous: tuple[float, np.ndarray] | None = None
         self._via_qpsolvers = False  # tests route OSQP through qpsolvers with this
         self._safety_model = self.params.resolved("safety_model")
+        self._yield = self.params.resolved("yield_model") == "ssm"
         self.last_plan: np.ndarray | None = None
         """States (n + 1, 4) of the last accepted plan (None after a fallback)."""
 
@@ -430,9 +452,30 @@ class MPCPlanner(Planner):
         if prediction is None or prediction.mean is None or len(prediction.mean) == 0:
             u = fallback_action(robot, self._limits, self.params.dt)
             self._sqp.qp.reset_counts()
-            return Action(u=u, info=self._qp_counts(self._info(0, 1, 1, 0, np.nan)))
+            info = self._qp_counts(self._info(0, 1, 1, 0, np.nan))
+            if self._yield:
+                info["yield"] = info["yield_brake"] = 0.0  # the fallback brakes already
+            return Action(u=u, info=info)
         prob = self.problem(t, robot, prediction, estimate)
-        return self.solve(t, prob)
+        action = self.solve(t, prob)
+        return self._yield_layer(robot, estimate, action) if self._yield else action
+
+    def _yield_layer(self, robot: np.ndarray, estimate: Estimate | None, action: Action) -> Action:
+        """Keep the control if it keeps the protective separation, else brake (``yield``)."""
+        info = dict(action.info)
+        lim = self._limits
+        if estimate is None:  # nowhere to check against: brake, and say so
+            info["yield"] = info["yield_brake"] = 1.0
+            return Action(u=brake_control(robot, action.u, lim, self.params.dt), info=info)
+        human, vel, cov = human_state(estimate)
+        u, status = filter_control(
+            robot, action.u, human, vel, cov, lim, self.params.dt,
+            contact=lim.robot_radius + lim.human_radius + self.params.contact_margin,
+            risk=self.params.yield_risk,
+        )  # fmt: skip
+        info["yield"] = float(status > 0)
+        info["yield_brake"] = float(status == 2)
+        return Action(u=u, info=info)
 
     def solve(self, t: float, prob: Problem) -> Action:
         """Shrinking-horizon SQP on ``prob``; recover (elastic) or fall back when infeasible.

@@ -454,14 +454,17 @@ def test_chance_margin_hand_computed():
     assert chance_margin(0.0, pred, None, 5, 0.5, 0.01, cap=9, contact=0.0, base=99).max() == 0.0
 
 
-def test_safe_preset_keeps_the_chance_distance_on_the_first_stages():
+def test_chance_safety_model_keeps_the_chance_distance_on_the_first_stages():
     h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.0])
     robot = np.array([66.0, 7.0, 0.0, 1.5])
     pred = straight_prediction(0.0, h, hv)
     pred = Prediction(0.0, 0.5, mean=pred.mean, cov=np.tile(np.eye(2), (5, 1, 1)))
-    safe = planner(make_world(), preset="safe", chance_stages=2)
+    # the first "safe" design (the yield layer's predecessor), still selectable
+    safe = planner(make_world(), preset="safe", safety_model="chance", yield_model="off",
+                   chance_stages=2)  # fmt: skip
     paper = planner(make_world())
     assert paper.params.resolved("safety_model") == "fixed"
+    assert paper.params.resolved("yield_model") == "off"
     assert safe.params.resolved("safety_model") == "chance"
     prob = safe.problem(0.0, robot, pred, None)
     # radii 0, contact margin 0.1, sigma 1, base d_s + buffer = 2.5: 0.1 + k - 2.5 with

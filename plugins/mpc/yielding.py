@@ -1,0 +1,210 @@
+"""Yield layer of the ``safe`` MPC preset: speed and separation monitoring on the first control.
+
+A one-step safety filter (Wabersich & Zeilinger 2021, "A predictive safety filter for
+learning-based control of constrained nonlinear dynamical systems", Automatica 129) whose
+backup is braking, with the separation of ISO/TS 15066:2016 speed and separation monitoring
+(clause 5.5.4, eq. 1; Marvel & Norcross 2017, "Implementing speed and separation monitoring in
+collaborative robot workcells", Robot. Comput.-Integr. Manuf. 44):
+
+    S_p = S_h + S_r + S_s + C + Z
+
+The MPC's first control ``u = (a, w)`` holds for one control period ``dt`` (the robot's
+reaction time ``T_r``: nothing changes it earlier), after which the robot can brake at
+``a_lb`` to a stop in ``T_s = v_1 / |a_lb|`` over ``S_s = v_1^2 / (2 |a_lb|)``. The robot's
+swept path is the segment ``p_0 -> p_1`` (eq. 5 over ``dt``) and the braking segment
+``p_1 -> p_1 + S_s (cos th_1, sin th_1)``; so ``S_r + S_s`` are measured along it, not assumed.
+The human is taken as able to **stop at any time** (no credit for walking away: the contacts
+of the study happen where the human pauses at a destination and the estimate runs on past
+it) and to approach at the estimated speed towards the robot: ``S_h = v_ha (dt + T_s)`` with
+``v_ha = max(0, -n . v_h)``. ``C`` is the contact distance (the two radii plus
+``contact_margin``) and ``Z = z sigma_n`` the estimate's position uncertainty along the
+robot-human direction ``n`` (``sigma_n^2 = n' S n``, ``z = Phi^-1(1 - risk)``: the linear
+chance constraint of Blackmore et al. 2011 and Zhu & Alonso-Mora 2019, projected on the only
+direction that matters for the distance).
+
+The control is kept when the swept path stays ``S_h + C + Z`` from the estimated human;
+otherwise the backup runs: the hardest braking that keeps ``v >= 0`` (the MPC's turn rate is
+kept, so the robot still turns the way its plan avoids obstacles). That is the ISO
+protective stop, applied only when contact is possible within the braking time; elsewhere
+the paper's tracking objective is untouched. Every intervention is reported
+(``Action.info["yield"]``); written by hand because it is a few lines of geometry no library
+offers in this form.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from statistics import NormalDist
+
+import numpy as np
+
+from hristudy.core.types import Estimate
+
+from .scene import Limits
+
+__all__ = [
+    "YieldCheck",
+    "brake_control",
+    "check_control",
+    "filter_control",
+    "human_state",
+    "segment_distance",
+]
+
+
+@dataclass(frozen=True)
+class YieldCheck:
+    """Outcome of :func:`check_control` for one candidate control.
+
+    Attributes
+    ----------
+    clearance : float
+        Smallest distance (m) from the estimated human to the robot's swept path.
+    required : float
+        ``S_h + C + Z`` (m): the clearance the control must keep.
+    """
+
+    clearance: float
+    required: float
+
+    @property
+    def ok(self) -> bool:
+        """The control keeps the protective separation."""
+        return self.clearance >= self.required
+
+
+def segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance from point ``q`` to the segment ``[a, b]`` (all shape (2,))."""
+    ab = b - a
+    den = float(ab @ ab)
+    lam = 0.0 if den <= 1e-18 else min(max(float((q - a) @ ab) / den, 0.0), 1.0)
+    return float(np.linalg.norm(q - (a + lam * ab)))
+
+
+def human_state(estimate: Estimate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and 2 x 2 position covariance of a human estimate.
+
+    The layout is named by ``estimate.labels`` (default ``x, vx, y, vy``); a missing
+    covariance is an error, not zero uncertainty.
+
+    Raises
+    ------
+    ValueError
+        If the estimate has no covariance.
+    """
+    if estimate.cov is None:
+        raise ValueError("the yield layer needs the estimate's covariance (Estimate.cov)")
+    labels = estimate.labels or ("x", "vx", "y", "vy")
+    ix = [labels.index("x"), labels.index("y")]
+    iv = [labels.index("vx"), labels.index("vy")]
+    m = np.asarray(estimate.mean, float)
+    return m[ix], m[iv], np.asarray(estimate.cov, float)[np.ix_(ix, ix)]
+
+
+def check_control(
+    robot: np.ndarray,
+    u: np.ndarray,
+    human: np.ndarray,
+    human_vel: np.ndarray,
+    human_cov: np.ndarray,
+    limits: Limits,
+    dt: float,
+    contact: float,
+    risk: float,
+) -> YieldCheck:
+    """Protective separation (ISO/TS 15066 eq. 1) of control ``u`` held for ``dt``, then braking.
+
+    Parameters
+    ----------
+    robot : np.ndarray
+        ``(x, y, theta, v)`` at the control time.
+    u : np.ndarray
+        Candidate control ``(a, w)``.
+    human, human_vel : np.ndarray
+        Estimated human position and velocity, shape (2,).
+    human_cov : np.ndarray
+        Position covariance of the estimate, shape (2, 2).
+    limits : Limits
+        The robot's limits (``accel[0]`` is the braking deceleration ``a_lb < 0``).
+    dt : float
+        Control period (s): the time ``u`` holds.
+    contact : float
+        ``C``: centre distance that counts as a contact (m).
+    risk : float
+        One-sided probability that the human lies farther than ``Z`` towards the robot.
+
+    Returns
+    -------
+    YieldCheck
+    """
+    x, y, th, v = (float(c) for c in robot[:4])
+    a, w = float(u[0]), float(u[1])
+    p0 = np.array([x, y])
+    p1 = p0 + v * dt * np.array([math.cos(th), math.sin(th)])  # eq. (5a)
+    th1, v1 = th + w * dt, max(v + a * dt, 0.0)
+    brake = -float(limits.accel[0])
+    if brake <= 0.0:
+        raise ValueError("the yield layer needs a braking deceleration (accel lower bound < 0)")
+    stop = p1 + v1 * v1 / (2.0 * brake) * np.array([math.cos(th1), math.sin(th1)])
+    t_stop = v1 / brake
+    clearance = min(segment_distance(human, p0, p1), segment_distance(human, p1, stop))
+    rel = human - p0
+    dist = float(np.linalg.norm(rel))
+    n = rel / dist if dist > 1e-9 else np.array([1.0, 0.0])  # robot -> human
+    sigma_n = math.sqrt(max(float(n @ human_cov @ n), 0.0))
+    z = NormalDist().inv_cdf(1.0 - risk)
+    approach = max(0.0, -float(n @ human_vel))
+    required = approach * (dt + t_stop) + contact + z * sigma_n
+    return YieldCheck(clearance=clearance, required=required)
+
+
+def brake_control(robot: np.ndarray, u: np.ndarray, limits: Limits, dt: float) -> np.ndarray:
+    """The backup: hardest braking that keeps ``v >= 0``, the candidate's turn rate kept."""
+    v = max(float(robot[3]), 0.0)
+    return np.array([max(float(limits.accel[0]), -v / dt), float(u[1])])
+
+
+def filter_control(
+    robot: np.ndarray,
+    u: np.ndarray,
+    human: np.ndarray,
+    human_vel: np.ndarray,
+    human_cov: np.ndarray,
+    limits: Limits,
+    dt: float,
+    contact: float,
+    risk: float,
+    iters: int = 30,
+) -> tuple[np.ndarray, int]:
+    """The control nearest ``u`` that keeps the protective separation (minimal intervention).
+
+    The path over ``dt`` does not depend on ``u`` (eq. 5a uses the speed at the start of the
+    step); only the speed ``v_1`` and so the braking segment and time do, and both shrink as
+    the acceleration falls. So the largest acceleration in ``[a_brake, a]`` whose check passes
+    is found by bisection (the turn rate is kept); if even ``a_brake`` fails, the brake runs.
+
+    Returns
+    -------
+    u : np.ndarray
+        The control to apply.
+    status : int
+        0: ``u`` kept; 1: slowed to the largest safe acceleration; 2: no acceleration keeps
+        the separation, braking (the human is closer than the path the robot cannot avoid).
+    """
+
+    def ok(a: float) -> bool:
+        return check_control(
+            robot, np.array([a, u[1]]), human, human_vel, human_cov, limits, dt, contact, risk
+        ).ok
+
+    if ok(float(u[0])):
+        return np.asarray(u, float).copy(), 0
+    brake = brake_control(robot, u, limits, dt)
+    lo, hi = float(brake[0]), float(u[0])
+    if lo >= hi or not ok(lo):
+        return brake, 2
+    for _ in range(iters):  # invariant: ok(lo), not ok(hi)
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return np.array([lo, float(u[1])]), 1
