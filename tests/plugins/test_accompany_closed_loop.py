@@ -4,17 +4,20 @@ The real simulator, estimator and predictor through the real scheduler for the w
 (about 150 s; sensor 20 Hz, control 2 Hz). Two systems:
 
 - the paper's: IMM + IMM prediction + the replication's MPC (``mpc``, preset ``paper``);
-- ours: IMM-UKF + IMM prediction + the chance-constrained MPC (``mpc``, preset ``safe``).
+- ours: IMM-UKF + IMM prediction + the MPC with the yield layer (``mpc``, preset ``safe``).
 
 Seeds are fixed, not chosen: ``SEEDS`` = sensor-noise seeds 0..19 (``EpisodeStreams`` from
 ``np.random.default_rng([seed, i])``); CI runs the first two (``FAST_SEEDS``), the whole set
-runs with ``HRISTUDY_SLOW=1``. Ours must have zero human contacts on every seed; the paper
-system's contact rate is computed and reported (``record_property`` and the test output), not
-asserted: it touches the human at the sharp turn at destination 4 on about half the seeds
-(docs/replications/accompany.md). Obstacle contacts, losing the human and parking the robot are
-asserted against for both. (The deadlock guarded against here: at the small circle the human
-arcs 1.67 m from it, inside the robot's 2 m margin; the robot used to enter the margin, find
-every MPC horizon infeasible and brake for good.)
+runs with ``HRISTUDY_SLOW=1``. These are the seeds the preset's ``yield_risk`` was chosen on
+(its evaluation is studies/accompany_safety.toml, other walks). Ours must have zero human
+contacts on every seed and keep the distance error in the paper's [0, 1] m band more than half
+of the time (the issue's "most of the time"); the paper system's contact rate is computed and
+reported (``record_property`` and the test output), not asserted: it touches the human at the
+sharp turn at destination 4 on about 40 % of the seeds (docs/replications/accompany.md).
+Obstacle contacts, losing the human and parking the robot are asserted against for both. (The
+deadlock guarded against here: at the small circle the human arcs 1.67 m from it, inside the
+robot's 2 m margin; the robot used to enter the margin, find every MPC horizon infeasible and
+brake for good.)
 """
 
 from __future__ import annotations
@@ -81,8 +84,14 @@ def _obstacle_contact(rec) -> bool:
     return contacts(rec, "obstacle") > 0
 
 
+def in_band(rec) -> float:
+    """Fraction of the time after 10 s with the distance error in [0, 1] m (claim 3)."""
+    err, late = distance_error(rec)
+    return float(np.mean((err[late] >= 0.0) & (err[late] <= 1.0)))
+
+
 def _contact_rates(seeds, record_property, capsys):
-    rates = {}
+    rates, bands = {}, {}
     for system in ("paper", "safe"):
         recs = [record(system, s) for s in seeds]
         for rec in recs:
@@ -90,25 +99,31 @@ def _contact_rates(seeds, record_property, capsys):
             assert not _obstacle_contact(rec)
         n = [contacts(r) for r in recs]
         rates[system] = (sum(k > 0 for k in n) / len(n), n)
+        bands[system] = float(np.mean([in_band(r) for r in recs]))
         record_property(f"{system}_walks_with_contact", rates[system][0])
+        record_property(f"{system}_time_in_band", bands[system])
+    yields = [int(np.sum(record("safe", s).action_info["yield"])) for s in seeds]
     with capsys.disabled():
         print(
             f"\n[accompany closed loop, seeds {seeds[0]}..{seeds[-1]}] walks with a human "
             f"contact: paper {rates['paper'][0]:.0%} {rates['paper'][1]}, "
-            f"safe {rates['safe'][0]:.0%} {rates['safe'][1]}"
+            f"safe {rates['safe'][0]:.0%} {rates['safe'][1]}; time in band: paper "
+            f"{bands['paper']:.1%}, safe {bands['safe']:.1%}; safe yield steps {yields}"
         )
-    return rates
+    return rates, bands
 
 
 def test_safe_system_never_touches_the_human_fast(record_property, capsys):
-    rates = _contact_rates(FAST_SEEDS, record_property, capsys)
+    rates, bands = _contact_rates(FAST_SEEDS, record_property, capsys)
     assert rates["safe"][0] == 0.0
+    assert bands["safe"] > 0.5
 
 
 @pytest.mark.slow
 def test_safe_system_never_touches_the_human_over_twenty_seeds(record_property, capsys):
-    rates = _contact_rates(SEEDS, record_property, capsys)
+    rates, bands = _contact_rates(SEEDS, record_property, capsys)
     assert rates["safe"][0] == 0.0
+    assert bands["safe"] > 0.5
 
 
 @pytest.mark.parametrize("seed", FAST_SEEDS)
@@ -117,15 +132,14 @@ def test_mpc_accompanies_closely_and_rarely_falls_back(system, seed):
     rec = record(system, seed)
     err, late = distance_error(rec)
     # claim 3 (REFERENCE A): the paper's MPC keeps the distance error near 0 most of the
-    # time; the safe one gives some of that up for the distance at turns
-    band = np.mean((err[late] >= 0.0) & (err[late] <= 1.0))
-    assert band > (0.6 if system == "paper" else 0.1)
+    # time; the safe one gives some of that up where its yield layer slows it down
+    assert in_band(rec) > (0.6 if system == "paper" else 0.5)
     assert err[late].max() < 5.0
     info = rec.action_info
     assert np.mean(info["fallback"]) < 0.05  # the brake is a rare last resort
-    # the safe planner's chance distance at stages 1-2 often cannot be kept at once when
-    # the prediction grows uncertain: it then runs the least-violating plan (moving away)
-    assert np.mean(info["recovery"]) < (0.1 if system == "paper" else 0.25)
+    assert np.mean(info["recovery"]) < 0.1
+    if system == "safe":  # the yield layer's brake (no safe acceleration) stays rare
+        assert np.mean(info["yield_brake"]) < 0.1
     assert np.sum(info["qp_failures"]) <= np.sum(info["fallback"]) + np.sum(info["horizon"] < 5)
     ctrl = rec.ctrl_t >= 10.0
     assert np.mean(info["horizon"][ctrl] == 0) < 0.05  # never parked

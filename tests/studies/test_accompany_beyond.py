@@ -61,3 +61,14 @@ def test_full_beyond_study_safe_system_has_no_contacts(tmp_path):
     safe = table[table.condition == "safe+ukf"]
     assert len(safe) == 100 and (safe.human_contact_count == 0).all()
     assert (table.obstacle_contact_count == 0).all()
+    # the "most of the time": the distance error in [0, 1] m over half the walk
+    assert safe.dist_err_pct_band.mean() > 50.0
+
+
+def test_safety_study_compares_the_paper_system_with_ours_over_100_walkers():
+    plan = _plan("accompany_safety.toml")
+    assert {s.condition.name for s in plan.sessions} == {"paper", "safe"}
+    assert len(plan.sessions) == 2 * 100
+    safe = next(s for s in plan.sessions if s.condition.name == "safe")
+    assert safe.condition.components["planner"].params["preset"] == "safe"
+    assert safe.condition.components["estimator"].name == "imm-ukf"
