@@ -128,14 +128,25 @@ class MPCParams(ParamSchema):
         "(Action.info 'yield').",
     )
     yield_risk: float = param(
-        0.001,
+        0.01,
         gt=0.0,
         lt=0.5,
         doc="Yield layer: one-sided probability that the human lies more than Z = "
         "Phi^-1(1 - yield_risk) sigma_n towards the robot (sigma_n: the estimate's position "
-        "std along the robot-human direction); 0.001 (Z = 3.09 sigma_n) chosen on the "
-        "closed-loop seeds 0..19 (0.005: 68 % in band, closest pass 0.73 m; 0.001: 66 %, "
-        "0.79 m; 0.03: a contact).",
+        "std along the robot-human direction); 0.01 chosen on the closed-loop seeds 0..19 "
+        "(bench/bench_yield_risk.py; docs/plugins/planners-unicycle.md).",
+    )
+    yield_goals: bool = param(
+        True,
+        doc="Yield layer: the world's goals (known stopping places) near the estimate are "
+        "hazards too, as a human standing there who may walk off towards the robot.",
+    )
+    yield_stop_lag: float = param(
+        0.5,
+        ge=0.0,
+        le=10.0,
+        doc="Yield layer: how long (s) a stop may go unseen by the estimate; goals within "
+        "|v_h| yield_stop_lag + Z of the estimate are checked.",
     )
     chance_cap: float = param(
         2.0, ge=0.0, doc="Largest chance-constraint addition to the safety distance (m)."
@@ -343,6 +354,7 @@ class MPCPlanner(Planner):
         self._via_qpsolvers = False  # tests route OSQP through qpsolvers with this
         self._safety_model = self.params.resolved("safety_model")
         self._yield = self.params.resolved("yield_model") == "ssm"
+        self._goals: np.ndarray | None = None
         self.last_plan: np.ndarray | None = None
         """States (n + 1, 4) of the last accepted plan (None after a fallback)."""
 
@@ -358,6 +370,9 @@ class MPCPlanner(Planner):
         """
         self._limits = self._limits_for(world.info)
         self._shapes = Shapes.from_obstacles(world.obstacles)
+        goals = np.asarray(world.goals, float)
+        goals = goals.reshape(-1, goals.shape[-1])[:, :2] if goals.size else np.zeros((0, 2))
+        self._goals = goals if self.params.yield_goals else None
         self._sqp = UnicycleSQP(
             self.settings(), self._shapes, solver=self.params.solver,
             via_qpsolvers=self._via_qpsolvers,
@@ -471,7 +486,7 @@ class MPCPlanner(Planner):
         u, status = filter_control(
             robot, action.u, human, vel, cov, lim, self.params.dt,
             contact=lim.robot_radius + lim.human_radius + self.params.contact_margin,
-            risk=self.params.yield_risk,
+            risk=self.params.yield_risk, goals=self._goals, stop_lag=self.params.yield_stop_lag,
         )  # fmt: skip
         info["yield"] = float(status > 0)
         info["yield_brake"] = float(status == 2)

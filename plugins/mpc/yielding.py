@@ -22,6 +22,13 @@ robot-human direction ``n`` (``sigma_n^2 = n' S n``, ``z = Phi^-1(1 - risk)``: t
 chance constraint of Blackmore et al. 2011 and Zhu & Alonso-Mora 2019, projected on the only
 direction that matters for the distance).
 
+Known stopping places (the world's goals: the field's destinations, where the human pauses
+and turns) near the estimate are hazards too: within ``|v_h| stop_lag + Z`` of the estimate
+the human may already stand at one (the estimate overshoots a stop by about its speed times
+the stop's detection lag) and walk off from it in any direction at its speed, so the path
+must stay ``|v_h| (dt + T_s) + C`` from it (ISO's ``S_h`` with the human's speed towards the
+robot taken as its full speed there). Elsewhere the human only walks on or stops.
+
 The control is kept when the swept path stays ``S_h + C + Z`` from the estimated human;
 otherwise the backup runs: the hardest braking that keeps ``v >= 0`` (the MPC's turn rate is
 kept, so the robot still turns the way its plan avoids obstacles). That is the ISO
@@ -112,6 +119,8 @@ def check_control(
     dt: float,
     contact: float,
     risk: float,
+    goals: np.ndarray | None = None,
+    stop_lag: float = 0.0,
 ) -> YieldCheck:
     """Protective separation (ISO/TS 15066 eq. 1) of control ``u`` held for ``dt``, then braking.
 
@@ -133,10 +142,18 @@ def check_control(
         ``C``: centre distance that counts as a contact (m).
     risk : float
         One-sided probability that the human lies farther than ``Z`` towards the robot.
+    goals : np.ndarray, optional
+        Known stopping places (the world's goals), shape (k, 2). Each within
+        ``|v_h| stop_lag + Z`` of the estimate is also checked, as a human standing there who
+        may walk off towards the robot: clearance ``|v_h| (dt + T_s) + C``.
+    stop_lag : float
+        How long (s) a stop may go unseen by the estimate (its overshoot is about
+        ``|v_h| stop_lag``).
 
     Returns
     -------
     YieldCheck
+        The check of the hazard with the least slack (the estimated human or a goal).
     """
     x, y, th, v = (float(c) for c in robot[:4])
     a, w = float(u[0]), float(u[1])
@@ -156,7 +173,23 @@ def check_control(
     z = NormalDist().inv_cdf(1.0 - risk)
     approach = max(0.0, -float(n @ human_vel))
     required = approach * (dt + t_stop) + contact + z * sigma_n
-    return YieldCheck(clearance=clearance, required=required)
+    check = YieldCheck(clearance=clearance, required=required)
+    if goals is None or not len(goals):
+        return check
+    # a known stopping place near the estimate: the human may stand there already (the
+    # estimate overshoots a stop by about speed x detection lag) and walk off from it in
+    # any direction, also back towards the robot, at its speed
+    speed = float(np.linalg.norm(human_vel))
+    reach = speed * stop_lag + z * sigma_n
+    worst = check.clearance - check.required
+    for g in np.asarray(goals, float).reshape(-1, 2):
+        if float(np.linalg.norm(g - human)) > reach:
+            continue
+        c_g = min(segment_distance(g, p0, p1), segment_distance(g, p1, stop))
+        r_g = speed * (dt + t_stop) + contact
+        if c_g - r_g < worst:
+            worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
+    return check
 
 
 def brake_control(robot: np.ndarray, u: np.ndarray, limits: Limits, dt: float) -> np.ndarray:
@@ -175,6 +208,8 @@ def filter_control(
     dt: float,
     contact: float,
     risk: float,
+    goals: np.ndarray | None = None,
+    stop_lag: float = 0.0,
     iters: int = 30,
 ) -> tuple[np.ndarray, int]:
     """The control nearest ``u`` that keeps the protective separation (minimal intervention).
@@ -195,8 +230,9 @@ def filter_control(
 
     def ok(a: float) -> bool:
         return check_control(
-            robot, np.array([a, u[1]]), human, human_vel, human_cov, limits, dt, contact, risk
-        ).ok
+            robot, np.array([a, u[1]]), human, human_vel, human_cov, limits, dt, contact, risk,
+            goals, stop_lag,
+        ).ok  # fmt: skip
 
     if ok(float(u[0])):
         return np.asarray(u, float).copy(), 0

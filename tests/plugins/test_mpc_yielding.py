@@ -141,7 +141,7 @@ def MPCParamsOf(**params):  # noqa: N802 - reads like the schema it builds
 def test_safe_preset_slows_before_a_stopped_human_and_counts_it():
     robot, pred, est = _stopped_human_ahead(2.5)
     paper = _planner().plan(0.0, robot, pred, est)
-    safe = _planner(preset="safe").plan(0.0, robot, pred, est)
+    safe = _planner(preset="safe", yield_risk=0.001).plan(0.0, robot, pred, est)
     assert "yield" not in paper.info  # the paper's planner reports what it always did
     assert paper.u[0] == pytest.approx(1.0)  # the MPC speeds up towards the prediction
     assert safe.info["yield"] == 1.0
