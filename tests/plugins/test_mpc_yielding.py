@@ -66,6 +66,26 @@ def test_check_control_by_hand():
     assert side.required == pytest.approx(0.7 + Z * np.sqrt(n @ COV @ n))
 
 
+def test_a_goal_near_the_estimate_is_a_hazard_by_hand():
+    # path (0,0) -> (1,0) -> (2,0), T_s = 1 s; the human estimated at (6, 0) walks away at
+    # 1 m/s with no position uncertainty: the estimate itself needs only C = 0.7 (slack 3.3)
+    zero = np.zeros((2, 2))
+    args = (ROBOT, np.zeros(2), np.array([6.0, 0.0]), np.array([1.0, 0.0]), zero, LIM, 0.5, 0.7)
+    # goal (4, 1): 2.24 m from the estimate, within reach 1 m/s * 3 s; a human standing there
+    # may walk off towards the robot: clearance sqrt(5) = 2.236 >= 1 * (0.5 + 1) + 0.7 = 2.2
+    far = check_control(*args, 0.01, goals=np.array([[4.0, 1.0]]), stop_lag=3.0)
+    assert far.clearance == pytest.approx(np.sqrt(5.0))
+    assert far.required == pytest.approx(2.2)
+    assert far.ok
+    # goal (3.5, 0.5): 1.58 m from the path's end, so not kept
+    near = check_control(*args, 0.01, goals=np.array([[4.0, 1.0], [3.5, 0.5]]), stop_lag=3.0)
+    assert near.clearance == pytest.approx(np.hypot(1.5, 0.5))
+    assert not near.ok
+    # with a 1 s lag the goal (2.55 m from the estimate) is out of reach: the estimate decides
+    out = check_control(*args, 0.01, goals=np.array([[3.5, 0.5]]), stop_lag=1.0)
+    assert out.clearance == pytest.approx(4.0) and out.required == pytest.approx(0.7)
+
+
 def test_filter_slows_only_as_much_as_the_separation_needs():
     human = np.array([4.0, 0.0])
     u, status = filter_control(ROBOT, np.array([0.0, 0.0]), human, np.zeros(2), COV, LIM, 0.5,
