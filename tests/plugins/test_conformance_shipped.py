@@ -14,3 +14,12 @@ CLASSES = [
 @parametrize_with_checks(CLASSES, registry=_SHIPPED.registry)
 def test_shipped_component_conforms(check):
     check()
+
+
+# the MPC's "safe" preset (yield layer) is a different control path: it conforms too
+_MPC = _SHIPPED.registry.get("planner", "mpc")
+
+
+@parametrize_with_checks([(_MPC, {"preset": "safe"})], registry=_SHIPPED.registry)
+def test_safe_mpc_preset_conforms(check):
+    check()
