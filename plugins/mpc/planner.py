@@ -60,8 +60,8 @@ class MPCParams(ParamSchema):
 
     preset: Literal["paper", "safe"] = param(
         "paper",
-        doc="'paper': the replication's MPC; 'safe': beyond the paper, the chance-constrained "
-        "safety distance (safety_model = 'chance') by default.",
+        doc="'paper': the replication's MPC; 'safe': beyond the paper, the paper's MPC with "
+        "the yield layer on its first control (yield_model = 'ssm') by default.",
     )
     objective: Literal["2014", "2015"] = param(
         "2014",
@@ -339,6 +339,9 @@ class MPCPlanner(Planner):
     did not solve accurately at first and were re-solved from a cold start), ``qp_second``
     (QPs then handed to Clarabel) and ``qp_failures`` (QPs not solved even then: never taken
     as solved; the SQP stops and the next horizon, the recovery plan or the fallback runs).
+    With the yield layer (preset ``safe``) also ``yield`` (the first control was slowed or
+    braked to keep the protective separation, :mod:`.yielding`) and ``yield_brake`` (no
+    acceleration kept it, or no estimate: the brake ran).
     """
 
     name: ClassVar[str] = "mpc"
@@ -476,7 +479,7 @@ class MPCPlanner(Planner):
         return self._yield_layer(robot, estimate, action) if self._yield else action
 
     def _yield_layer(self, robot: np.ndarray, estimate: Estimate | None, action: Action) -> Action:
-        """Keep the control if it keeps the protective separation, else brake (``yield``)."""
+        """Keep the control if it keeps the protective separation, else slow (``yield``)."""
         info = dict(action.info)
         lim = self._limits
         if estimate is None:  # nowhere to check against: brake, and say so

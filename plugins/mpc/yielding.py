@@ -29,13 +29,14 @@ the stop's detection lag) and walk off from it in any direction at its speed, so
 must stay ``|v_h| (dt + T_s) + C`` from it (ISO's ``S_h`` with the human's speed towards the
 robot taken as its full speed there). Elsewhere the human only walks on or stops.
 
-The control is kept when the swept path stays ``S_h + C + Z`` from the estimated human;
-otherwise the backup runs: the hardest braking that keeps ``v >= 0`` (the MPC's turn rate is
-kept, so the robot still turns the way its plan avoids obstacles). That is the ISO
-protective stop, applied only when contact is possible within the braking time; elsewhere
-the paper's tracking objective is untouched. Every intervention is reported
-(``Action.info["yield"]``); written by hand because it is a few lines of geometry no library
-offers in this form.
+The control is kept when the swept path stays ``S_h + C + Z`` from the estimated human (and
+the goal hazards' distances from them); otherwise the layer intervenes minimally
+(:func:`filter_control`): the largest acceleration that keeps them, else the hardest braking
+that keeps ``v >= 0`` (the MPC's turn rate is kept, so the robot still turns the way its plan
+avoids obstacles). That is the ISO protective stop, applied only when contact is possible
+within the braking time; elsewhere the paper's tracking objective is untouched. Every
+intervention is reported (``Action.info["yield"]``); written by hand because it is a few lines
+of geometry no library offers in this form.
 """
 
 from __future__ import annotations
