@@ -15,6 +15,7 @@ from hristudy.core.types import Action, Estimate, Participant, Prediction, Timin
 from .geometry import Shapes, separation
 from .scene import Limits, chance_margin, human_reference, limits_from
 from .sqp import Problem, Settings, UnicycleSQP
+from .yielding import brake_control, filter_control, human_state
 
 # Used in .qp when solving; named here so the registry knows what ``mpc`` needs.
 osqp = lazy_import("osqp", install="hristudy[field]")
@@ -45,7 +46,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 # The planner preset "safe" (beyond the paper) on top of the objective's values.
-SAFE: dict[str, Any] = {"safety_model": "chance"}
+SAFE: dict[str, Any] = {"safety_model": "fixed", "yield_model": "ssm"}
+# What the preset "paper" resolves these to (the replication's MPC).
+PAPER: dict[str, Any] = {"safety_model": "fixed", "yield_model": "off"}
 
 
 def _preset(doc: str) -> str:
@@ -57,8 +60,8 @@ class MPCParams(ParamSchema):
 
     preset: Literal["paper", "safe"] = param(
         "paper",
-        doc="'paper': the replication's MPC; 'safe': beyond the paper, the chance-constrained "
-        "safety distance (safety_model = 'chance') by default.",
+        doc="'paper': the replication's MPC; 'safe': beyond the paper, the paper's MPC with "
+        "the yield layer on its first control (yield_model = 'ssm') by default.",
     )
     objective: Literal["2014", "2015"] = param(
         "2014",
@@ -115,6 +118,35 @@ class MPCParams(ParamSchema):
         le=50,
         doc="Stages 1..chance_stages get the chance constraint: those the robot reaches "
         "before the plan is renewed and it can react (later stages are re-planned).",
+    )
+    yield_model: Literal["off", "ssm"] | None = param(
+        None,
+        doc="None: the preset's ('paper': off, 'safe': ssm). 'ssm': the yield layer "
+        "(mpc.yielding): the first control is kept only if, held for dt and followed by "
+        "braking at a_lb, the robot's path keeps the ISO/TS 15066 protective separation from "
+        "the estimated human (who may stop at any time); otherwise the robot brakes "
+        "(Action.info 'yield').",
+    )
+    yield_risk: float = param(
+        0.01,
+        gt=0.0,
+        lt=0.5,
+        doc="Yield layer: one-sided probability that the human lies more than Z = "
+        "Phi^-1(1 - yield_risk) sigma_n towards the robot (sigma_n: the estimate's position "
+        "std along the robot-human direction); 0.01 chosen on the closed-loop seeds 0..19 "
+        "(bench/bench_yield_risk.py; docs/plugins/planners-unicycle.md).",
+    )
+    yield_goals: bool = param(
+        True,
+        doc="Yield layer: the world's goals (known stopping places) near the estimate are "
+        "hazards too, as a human standing there who may walk off towards the robot.",
+    )
+    yield_stop_lag: float = param(
+        0.5,
+        ge=0.0,
+        le=10.0,
+        doc="Yield layer: how long (s) a stop may go unseen by the estimate; goals within "
+        "|v_h| yield_stop_lag + Z of the estimate are checked.",
     )
     chance_cap: float = param(
         2.0, ge=0.0, doc="Largest chance-constraint addition to the safety distance (m)."
@@ -242,8 +274,8 @@ class MPCParams(ParamSchema):
         value = getattr(self, key)
         if value is not None:
             return value
-        if key == "safety_model":
-            return SAFE[key] if self.preset == "safe" else "fixed"
+        if key in PAPER:
+            return SAFE[key] if self.preset == "safe" else PAPER[key]
         if self.preset == "safe" and key in SAFE:
             return SAFE[key]
         return PRESETS[self.objective][key]
@@ -307,6 +339,9 @@ class MPCPlanner(Planner):
     did not solve accurately at first and were re-solved from a cold start), ``qp_second``
     (QPs then handed to Clarabel) and ``qp_failures`` (QPs not solved even then: never taken
     as solved; the SQP stops and the next horizon, the recovery plan or the fallback runs).
+    With the yield layer (preset ``safe``) also ``yield`` (the first control was slowed or
+    braked to keep the protective separation, :mod:`.yielding`) and ``yield_brake`` (no
+    acceleration kept it, or no estimate: the brake ran).
     """
 
     name: ClassVar[str] = "mpc"
@@ -321,6 +356,8 @@ class MPCPlanner(Planner):
         self._previous: tuple[float, np.ndarray] | None = None
         self._via_qpsolvers = False  # tests route OSQP through qpsolvers with this
         self._safety_model = self.params.resolved("safety_model")
+        self._yield = self.params.resolved("yield_model") == "ssm"
+        self._goals: np.ndarray | None = None
         self.last_plan: np.ndarray | None = None
         """States (n + 1, 4) of the last accepted plan (None after a fallback)."""
 
@@ -336,6 +373,9 @@ class MPCPlanner(Planner):
         """
         self._limits = self._limits_for(world.info)
         self._shapes = Shapes.from_obstacles(world.obstacles)
+        goals = np.asarray(world.goals, float)
+        goals = goals.reshape(-1, goals.shape[-1])[:, :2] if goals.size else np.zeros((0, 2))
+        self._goals = goals if self.params.yield_goals else None
         self._sqp = UnicycleSQP(
             self.settings(), self._shapes, solver=self.params.solver,
             via_qpsolvers=self._via_qpsolvers,
@@ -430,9 +470,30 @@ class MPCPlanner(Planner):
         if prediction is None or prediction.mean is None or len(prediction.mean) == 0:
             u = fallback_action(robot, self._limits, self.params.dt)
             self._sqp.qp.reset_counts()
-            return Action(u=u, info=self._qp_counts(self._info(0, 1, 1, 0, np.nan)))
+            info = self._qp_counts(self._info(0, 1, 1, 0, np.nan))
+            if self._yield:
+                info["yield"] = info["yield_brake"] = 0.0  # the fallback brakes already
+            return Action(u=u, info=info)
         prob = self.problem(t, robot, prediction, estimate)
-        return self.solve(t, prob)
+        action = self.solve(t, prob)
+        return self._yield_layer(robot, estimate, action) if self._yield else action
+
+    def _yield_layer(self, robot: np.ndarray, estimate: Estimate | None, action: Action) -> Action:
+        """Keep the control if it keeps the protective separation, else slow (``yield``)."""
+        info = dict(action.info)
+        lim = self._limits
+        if estimate is None:  # nowhere to check against: brake, and say so
+            info["yield"] = info["yield_brake"] = 1.0
+            return Action(u=brake_control(robot, action.u, lim, self.params.dt), info=info)
+        human, vel, cov = human_state(estimate)
+        u, status = filter_control(
+            robot, action.u, human, vel, cov, lim, self.params.dt,
+            contact=lim.robot_radius + lim.human_radius + self.params.contact_margin,
+            risk=self.params.yield_risk, goals=self._goals, stop_lag=self.params.yield_stop_lag,
+        )  # fmt: skip
+        info["yield"] = float(status > 0)
+        info["yield_brake"] = float(status == 2)
+        return Action(u=u, info=info)
 
     def solve(self, t: float, prob: Problem) -> Action:
         """Shrinking-horizon SQP on ``prob``; recover (elastic) or fall back when infeasible.
