@@ -42,7 +42,7 @@ def summary(view: RunView, results: list[Any] | None = None) -> RenderableType:
     excluded = table.loc[table["excluded"] != "", ["participant", "excluded"]].drop_duplicates()
     head = Text.assemble(
         (f"{plan.name}", "bold"),
-        f"  seed {plan.file.study.seed} · {plan.file.participants.count} participants · "
+        f"  seed {plan.file.study.seed} · {plan.file.participants.total} participants · "
         f"{len(plan.conditions)} conditions · {plan.file.study.trials} trials/session · "
         f"{len(plan.sessions) - len(view.failures)}/{len(plan.sessions)} sessions finished",
     )

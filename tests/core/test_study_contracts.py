@@ -283,6 +283,7 @@ def test_groups_run_only_their_conditions(write_study, tmp_path, capsys):
     assert sorted(table.participant.unique()) == list(range(12))
     summary = capsys.readouterr().out
     assert "Welch" in summary and "Hedges" in summary
+    assert "12 participants" in summary  # the groups' total: the file gives no count
 
 
 def test_welch_matches_scipy():
