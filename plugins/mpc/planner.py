@@ -15,7 +15,7 @@ from hristudy.core.types import Action, Estimate, Participant, Prediction, Timin
 from .geometry import Shapes, separation
 from .scene import Limits, chance_margin, human_reference, limits_from
 from .sqp import Problem, Settings, UnicycleSQP
-from .yielding import brake_control, filter_control, human_state
+from .yielding import Hazard, brake_control, filter_control
 
 # Used in .qp when solving; named here so the registry knows what ``mpc`` needs.
 osqp = lazy_import("osqp", install="hristudy[field]")
@@ -485,12 +485,14 @@ class MPCPlanner(Planner):
         if estimate is None:  # nowhere to check against: brake, and say so
             info["yield"] = info["yield_brake"] = 1.0
             return Action(u=brake_control(robot, action.u, lim, self.params.dt), info=info)
-        human, vel, cov = human_state(estimate)
-        u, status = filter_control(
-            robot, action.u, human, vel, cov, lim, self.params.dt,
+        hazard = Hazard.from_estimate(
+            estimate,
             contact=lim.robot_radius + lim.human_radius + self.params.contact_margin,
-            risk=self.params.yield_risk, goals=self._goals, stop_lag=self.params.yield_stop_lag,
-        )  # fmt: skip
+            risk=self.params.yield_risk,
+            goals=self._goals,
+            stop_lag=self.params.yield_stop_lag,
+        )
+        u, status = filter_control(robot, action.u, hazard, lim, self.params.dt)
         info["yield"] = float(status > 0)
         info["yield_brake"] = float(status == 2)
         return Action(u=u, info=info)

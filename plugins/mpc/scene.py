@@ -11,7 +11,15 @@ import numpy as np
 
 from hristudy.core.types import Estimate, Prediction
 
-__all__ = ["Limits", "chance_margin", "human_reference", "limits_from", "rollout", "world_limits"]
+__all__ = [
+    "Limits",
+    "chance_margin",
+    "human_reference",
+    "label_indices",
+    "limits_from",
+    "rollout",
+    "world_limits",
+]
 
 
 @dataclass(frozen=True)
@@ -119,18 +127,26 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float) -> np.ndarray:
     return np.array(rows).reshape(n + 1, 4)
 
 
+def label_indices(estimate: Estimate, *names: str) -> list[int]:
+    """Indices of ``names`` in the estimate's state (default layout ``x, vx, y, vy``).
+
+    Raises
+    ------
+    ValueError
+        If the estimate's labels lack one of ``names``.
+    """
+    labels = estimate.labels or ("x", "vx", "y", "vy")
+    return [labels.index(name) for name in names]
+
+
 def _estimate_state(estimate: Estimate | None) -> tuple[np.ndarray, np.ndarray] | None:
     if estimate is None:
         return None
-    labels = estimate.labels or ("x", "vx", "y", "vy")
-    idx = {name: i for i, name in enumerate(labels)}
     m = np.asarray(estimate.mean, float)
     try:
-        pos = np.array([m[idx["x"]], m[idx["y"]]])
-        vel = np.array([m[idx["vx"]], m[idx["vy"]]])
-    except KeyError:
-        pos, vel = m[[0, 2]], m[[1, 3]]
-    return pos, vel
+        return m[label_indices(estimate, "x", "y")], m[label_indices(estimate, "vx", "vy")]
+    except ValueError:
+        return m[[0, 2]], m[[1, 3]]
 
 
 def human_reference(
@@ -232,8 +248,7 @@ def chance_margin(
     cov = np.asarray(prediction.cov, float)[:, :2, :2]
     times = prediction.t + prediction.dt * np.arange(1, len(cov) + 1)
     if estimate is not None and estimate.cov is not None and estimate.t < times[0] - 1e-9:
-        labels = estimate.labels or ("x", "vx", "y", "vy")
-        idx = [labels.index("x"), labels.index("y")]
+        idx = label_indices(estimate, "x", "y")
         c0 = np.asarray(estimate.cov, float)[np.ix_(idx, idx)]
         times = np.concatenate([[estimate.t], times])
         cov = np.concatenate([c0[None], cov])

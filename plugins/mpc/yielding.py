@@ -43,22 +43,83 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from statistics import NormalDist
 
 import numpy as np
 
 from hristudy.core.types import Estimate
 
-from .scene import Limits
+from .scene import Limits, label_indices
 
 __all__ = [
+    "Hazard",
     "YieldCheck",
     "brake_control",
     "check_control",
     "filter_control",
-    "human_state",
     "segment_distance",
 ]
+
+
+@dataclass(frozen=True)
+class Hazard:
+    """The estimated human the yield layer keeps its separation from.
+
+    Attributes
+    ----------
+    pos, vel : np.ndarray
+        Estimated human position and velocity, shape (2,).
+    cov : np.ndarray
+        Position covariance of the estimate, shape (2, 2).
+    contact : float
+        ``C``: centre distance that counts as a contact (m).
+    risk : float
+        One-sided probability that the human lies farther than ``Z`` towards the robot.
+    goals : np.ndarray, optional
+        Known stopping places (the world's goals), shape (k, 2). Each within
+        ``|v_h| stop_lag + Z`` of the estimate is also checked, as a human standing there who
+        may walk off towards the robot: clearance ``|v_h| (dt + T_s) + C``.
+    stop_lag : float
+        How long (s) a stop may go unseen by the estimate (its overshoot is about
+        ``|v_h| stop_lag``).
+    """
+
+    pos: np.ndarray
+    vel: np.ndarray
+    cov: np.ndarray
+    contact: float
+    risk: float
+    goals: np.ndarray | None = None
+    stop_lag: float = 0.0
+
+    @cached_property
+    def z(self) -> float:
+        """``Phi^-1(1 - risk)``: the estimate's standard deviations in ``Z``."""
+        return NormalDist().inv_cdf(1.0 - self.risk)
+
+    @classmethod
+    def from_estimate(
+        cls,
+        estimate: Estimate,
+        contact: float,
+        risk: float,
+        goals: np.ndarray | None = None,
+        stop_lag: float = 0.0,
+    ) -> Hazard:
+        """The hazard of a human estimate (layout named by ``estimate.labels``).
+
+        Raises
+        ------
+        ValueError
+            If the estimate has no covariance (it is not zero uncertainty).
+        """
+        if estimate.cov is None:
+            raise ValueError("the yield layer needs the estimate's covariance (Estimate.cov)")
+        ix, iv = label_indices(estimate, "x", "y"), label_indices(estimate, "vx", "vy")
+        m = np.asarray(estimate.mean, float)
+        cov = np.asarray(estimate.cov, float)[np.ix_(ix, ix)]
+        return cls(m[ix], m[iv], cov, contact, risk, goals, stop_lag)
 
 
 @dataclass(frozen=True)
@@ -90,38 +151,8 @@ def segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(q - (a + lam * ab)))
 
 
-def human_state(estimate: Estimate) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position, velocity and 2 x 2 position covariance of a human estimate.
-
-    The layout is named by ``estimate.labels`` (default ``x, vx, y, vy``); a missing
-    covariance is an error, not zero uncertainty.
-
-    Raises
-    ------
-    ValueError
-        If the estimate has no covariance.
-    """
-    if estimate.cov is None:
-        raise ValueError("the yield layer needs the estimate's covariance (Estimate.cov)")
-    labels = estimate.labels or ("x", "vx", "y", "vy")
-    ix = [labels.index("x"), labels.index("y")]
-    iv = [labels.index("vx"), labels.index("vy")]
-    m = np.asarray(estimate.mean, float)
-    return m[ix], m[iv], np.asarray(estimate.cov, float)[np.ix_(ix, ix)]
-
-
 def check_control(
-    robot: np.ndarray,
-    u: np.ndarray,
-    human: np.ndarray,
-    human_vel: np.ndarray,
-    human_cov: np.ndarray,
-    limits: Limits,
-    dt: float,
-    contact: float,
-    risk: float,
-    goals: np.ndarray | None = None,
-    stop_lag: float = 0.0,
+    robot: np.ndarray, u: np.ndarray, hazard: Hazard, limits: Limits, dt: float
 ) -> YieldCheck:
     """Protective separation (ISO/TS 15066 eq. 1) of control ``u`` held for ``dt``, then braking.
 
@@ -131,25 +162,12 @@ def check_control(
         ``(x, y, theta, v)`` at the control time.
     u : np.ndarray
         Candidate control ``(a, w)``.
-    human, human_vel : np.ndarray
-        Estimated human position and velocity, shape (2,).
-    human_cov : np.ndarray
-        Position covariance of the estimate, shape (2, 2).
+    hazard : Hazard
+        The estimated human (and the known stopping places near it).
     limits : Limits
         The robot's limits (``accel[0]`` is the braking deceleration ``a_lb < 0``).
     dt : float
         Control period (s): the time ``u`` holds.
-    contact : float
-        ``C``: centre distance that counts as a contact (m).
-    risk : float
-        One-sided probability that the human lies farther than ``Z`` towards the robot.
-    goals : np.ndarray, optional
-        Known stopping places (the world's goals), shape (k, 2). Each within
-        ``|v_h| stop_lag + Z`` of the estimate is also checked, as a human standing there who
-        may walk off towards the robot: clearance ``|v_h| (dt + T_s) + C``.
-    stop_lag : float
-        How long (s) a stop may go unseen by the estimate (its overshoot is about
-        ``|v_h| stop_lag``).
 
     Returns
     -------
@@ -166,28 +184,28 @@ def check_control(
         raise ValueError("the yield layer needs a braking deceleration (accel lower bound < 0)")
     stop = p1 + v1 * v1 / (2.0 * brake) * np.array([math.cos(th1), math.sin(th1)])
     t_stop = v1 / brake
+    human = hazard.pos
     clearance = min(segment_distance(human, p0, p1), segment_distance(human, p1, stop))
     rel = human - p0
     dist = float(np.linalg.norm(rel))
     n = rel / dist if dist > 1e-9 else np.array([1.0, 0.0])  # robot -> human
-    sigma_n = math.sqrt(max(float(n @ human_cov @ n), 0.0))
-    z = NormalDist().inv_cdf(1.0 - risk)
-    approach = max(0.0, -float(n @ human_vel))
-    required = approach * (dt + t_stop) + contact + z * sigma_n
+    sigma_n = math.sqrt(max(float(n @ hazard.cov @ n), 0.0))
+    approach = max(0.0, -float(n @ hazard.vel))
+    required = approach * (dt + t_stop) + hazard.contact + hazard.z * sigma_n
     check = YieldCheck(clearance=clearance, required=required)
-    if goals is None or not len(goals):
+    if hazard.goals is None or not len(hazard.goals):
         return check
     # a known stopping place near the estimate: the human may stand there already (the
     # estimate overshoots a stop by about speed x detection lag) and walk off from it in
     # any direction, also back towards the robot, at its speed
-    speed = float(np.linalg.norm(human_vel))
-    reach = speed * stop_lag + z * sigma_n
+    speed = float(np.linalg.norm(hazard.vel))
+    reach = speed * hazard.stop_lag + hazard.z * sigma_n
     worst = check.clearance - check.required
-    for g in np.asarray(goals, float).reshape(-1, 2):
+    for g in np.asarray(hazard.goals, float).reshape(-1, 2):
         if float(np.linalg.norm(g - human)) > reach:
             continue
         c_g = min(segment_distance(g, p0, p1), segment_distance(g, p1, stop))
-        r_g = speed * (dt + t_stop) + contact
+        r_g = speed * (dt + t_stop) + hazard.contact
         if c_g - r_g < worst:
             worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
     return check
@@ -200,18 +218,7 @@ def brake_control(robot: np.ndarray, u: np.ndarray, limits: Limits, dt: float) -
 
 
 def filter_control(
-    robot: np.ndarray,
-    u: np.ndarray,
-    human: np.ndarray,
-    human_vel: np.ndarray,
-    human_cov: np.ndarray,
-    limits: Limits,
-    dt: float,
-    contact: float,
-    risk: float,
-    goals: np.ndarray | None = None,
-    stop_lag: float = 0.0,
-    iters: int = 30,
+    robot: np.ndarray, u: np.ndarray, hazard: Hazard, limits: Limits, dt: float, iters: int = 30
 ) -> tuple[np.ndarray, int]:
     """The control nearest ``u`` that keeps the protective separation (minimal intervention).
 
@@ -230,10 +237,7 @@ def filter_control(
     """
 
     def ok(a: float) -> bool:
-        return check_control(
-            robot, np.array([a, u[1]]), human, human_vel, human_cov, limits, dt, contact, risk,
-            goals, stop_lag,
-        ).ok  # fmt: skip
+        return check_control(robot, np.array([a, u[1]]), hazard, limits, dt).ok
 
     if ok(float(u[0])):
         return np.asarray(u, float).copy(), 0

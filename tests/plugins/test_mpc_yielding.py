@@ -17,10 +17,10 @@ from hristudy.core.types import Estimate, Participant, Prediction, World
 from hristudy.plugins.mpc import MPCPlanner
 from hristudy.plugins.mpc.scene import Limits
 from hristudy.plugins.mpc.yielding import (
+    Hazard,
     brake_control,
     check_control,
     filter_control,
-    human_state,
     segment_distance,
 )
 
@@ -37,31 +37,28 @@ def test_segment_distance_by_hand():
     assert segment_distance(np.array([3.0, 4.0]), a, a) == pytest.approx(np.hypot(4.0, 4.0))
 
 
+def _hazard(pos, vel, cov=COV, **goals) -> Hazard:
+    """The estimated human at ``pos`` with contact distance 0.7 m and risk 0.001."""
+    return Hazard(np.array(pos, float), np.array(vel, float), cov, 0.7, 0.001, **goals)
+
+
 def test_check_control_by_hand():
     # u = (0, 0) for dt = 0.5: p1 = (1, 0), v1 = 2, braking 2^2 / (2 * 2) = 1 m in 1 s:
     # the path ends at (2, 0); a stopped human at (4, 0) is 2 m from it
-    check = check_control(
-        ROBOT, np.zeros(2), np.array([4.0, 0.0]), np.zeros(2), COV, LIM, 0.5, 0.7, 0.001
-    )
+    check = check_control(ROBOT, np.zeros(2), _hazard([4.0, 0.0], [0.0, 0.0]), LIM, 0.5)
     assert check.clearance == pytest.approx(2.0)
     assert check.required == pytest.approx(0.7 + Z * 0.5)  # 2.245: not kept
     assert not check.ok
     # the same human walking towards the robot at 1 m/s: S_h = 1 * (0.5 + 1) = 1.5 m more
-    towards = check_control(
-        ROBOT, np.zeros(2), np.array([4.0, 0.0]), np.array([-1.0, 0.0]), COV, LIM, 0.5, 0.7, 0.001
-    )
+    towards = check_control(ROBOT, np.zeros(2), _hazard([4.0, 0.0], [-1.0, 0.0]), LIM, 0.5)
     assert towards.required == pytest.approx(1.5 + 0.7 + Z * 0.5)
     # walking away earns no credit (the human may stop at any time)
-    away = check_control(
-        ROBOT, np.zeros(2), np.array([4.0, 0.0]), np.array([1.5, 0.0]), COV, LIM, 0.5, 0.7, 0.001
-    )
+    away = check_control(ROBOT, np.zeros(2), _hazard([4.0, 0.0], [1.5, 0.0]), LIM, 0.5)
     assert away.required == pytest.approx(0.7 + Z * 0.5)
     # only the uncertainty along the robot-human direction counts: beside the path at
     # (1, 2.5) the direction is (1, 2.5)/|.|, so sigma_n^2 = (0.25 + 6.25) / 7.25
     n = np.array([1.0, 2.5]) / np.hypot(1.0, 2.5)
-    side = check_control(
-        ROBOT, np.zeros(2), np.array([1.0, 2.5]), np.zeros(2), COV, LIM, 0.5, 0.7, 0.001
-    )
+    side = check_control(ROBOT, np.zeros(2), _hazard([1.0, 2.5], [0.0, 0.0]), LIM, 0.5)
     assert side.clearance == pytest.approx(2.5)
     assert side.required == pytest.approx(0.7 + Z * np.sqrt(n @ COV @ n))
 
@@ -70,41 +67,44 @@ def test_a_goal_near_the_estimate_is_a_hazard_by_hand():
     # path (0,0) -> (1,0) -> (2,0), T_s = 1 s; the human estimated at (6, 0) walks away at
     # 1 m/s with no position uncertainty: the estimate itself needs only C = 0.7 (slack 3.3)
     zero = np.zeros((2, 2))
-    args = (ROBOT, np.zeros(2), np.array([6.0, 0.0]), np.array([1.0, 0.0]), zero, LIM, 0.5, 0.7)
+
+    def check(goals, stop_lag):
+        hazard = Hazard(np.array([6.0, 0.0]), np.array([1.0, 0.0]), zero, 0.7, 0.01,
+                        np.array(goals), stop_lag)  # fmt: skip
+        return check_control(ROBOT, np.zeros(2), hazard, LIM, 0.5)
+
     # goal (4, 1): 2.24 m from the estimate, within reach 1 m/s * 3 s; a human standing there
     # may walk off towards the robot: clearance sqrt(5) = 2.236 >= 1 * (0.5 + 1) + 0.7 = 2.2
-    far = check_control(*args, 0.01, goals=np.array([[4.0, 1.0]]), stop_lag=3.0)
+    far = check([[4.0, 1.0]], stop_lag=3.0)
     assert far.clearance == pytest.approx(np.sqrt(5.0))
     assert far.required == pytest.approx(2.2)
     assert far.ok
     # goal (3.5, 0.5): 1.58 m from the path's end, so not kept
-    near = check_control(*args, 0.01, goals=np.array([[4.0, 1.0], [3.5, 0.5]]), stop_lag=3.0)
+    near = check([[4.0, 1.0], [3.5, 0.5]], stop_lag=3.0)
     assert near.clearance == pytest.approx(np.hypot(1.5, 0.5))
     assert not near.ok
     # with a 1 s lag the goal (2.55 m from the estimate) is out of reach: the estimate decides
-    out = check_control(*args, 0.01, goals=np.array([[3.5, 0.5]]), stop_lag=1.0)
+    out = check([[3.5, 0.5]], stop_lag=1.0)
     assert out.clearance == pytest.approx(4.0) and out.required == pytest.approx(0.7)
 
 
 def test_filter_slows_only_as_much_as_the_separation_needs():
-    human = np.array([4.0, 0.0])
-    u, status = filter_control(ROBOT, np.array([0.0, 0.0]), human, np.zeros(2), COV, LIM, 0.5,
-                               0.7, 0.001)  # fmt: skip
+    u, status = filter_control(ROBOT, np.zeros(2), _hazard([4.0, 0.0], [0.0, 0.0]), LIM, 0.5)
     # clearance 4 - 1 - v1^2 / 4 = 0.7 + 0.5 Z  =>  v1 = 2 sqrt(2.3 - 0.5 Z), a = (v1 - 2) / 0.5
     v1 = 2.0 * np.sqrt(2.3 - 0.5 * Z)
     assert status == 1
     assert u[0] == pytest.approx((v1 - 2.0) / 0.5, abs=1e-6)
     assert u[1] == 0.0
     # far away: the control is kept as it is
-    u, status = filter_control(ROBOT, np.array([0.5, 0.1]), np.array([9.0, 0.0]), np.zeros(2),
-                               COV, LIM, 0.5, 0.7, 0.001)  # fmt: skip
+    far = _hazard([9.0, 0.0], [0.0, 0.0])
+    u, status = filter_control(ROBOT, np.array([0.5, 0.1]), far, LIM, 0.5)
     assert status == 0 and np.array_equal(u, [0.5, 0.1])
 
 
 def test_filter_brakes_when_no_acceleration_keeps_the_separation():
     # human at (2.5, 0): even braking (a = -2: v1 = 1, 0.25 m more) ends 1.25 m from it
-    u, status = filter_control(ROBOT, np.array([1.0, -0.2]), np.array([2.5, 0.0]), np.zeros(2),
-                               COV, LIM, 0.5, 0.7, 0.001)  # fmt: skip
+    near = _hazard([2.5, 0.0], [0.0, 0.0])
+    u, status = filter_control(ROBOT, np.array([1.0, -0.2]), near, LIM, 0.5)
     assert status == 2
     np.testing.assert_array_equal(u, [-2.0, -0.2])
     # the brake never reverses: at 0.5 m/s it decelerates by v / dt = 1 m/s^2 only
@@ -112,16 +112,17 @@ def test_filter_brakes_when_no_acceleration_keeps_the_separation():
     np.testing.assert_array_equal(brake_control(slow, np.array([1.0, 0.3]), LIM, 0.5), [-1.0, 0.3])
 
 
-def test_human_state_reads_the_labels_and_needs_a_covariance():
+def test_hazard_reads_the_labels_and_needs_a_covariance():
     est = Estimate(1.0, np.array([1.0, 2.0, 3.0, 4.0, 0.1]), np.diag([1.0, 2, 3, 4, 5]),
                    ("x", "y", "vx", "vy", "w"))  # fmt: skip
-    pos, vel, cov = human_state(est)
-    np.testing.assert_array_equal(pos, [1.0, 2.0])
-    np.testing.assert_array_equal(vel, [3.0, 4.0])
-    np.testing.assert_array_equal(cov, np.diag([1.0, 2.0]))
+    hazard = Hazard.from_estimate(est, 0.7, 0.001)
+    np.testing.assert_array_equal(hazard.pos, [1.0, 2.0])
+    np.testing.assert_array_equal(hazard.vel, [3.0, 4.0])
+    np.testing.assert_array_equal(hazard.cov, np.diag([1.0, 2.0]))
+    assert hazard.z == pytest.approx(Z)
     bare = Estimate(1.0, np.zeros(4), None, ("x", "vx", "y", "vy"))
     with pytest.raises(ValueError, match="covariance"):
-        human_state(bare)
+        Hazard.from_estimate(bare, 0.7, 0.001)
 
 
 # -- in the planner -------------------------------------------------------------------------
@@ -171,9 +172,8 @@ def test_safe_preset_slows_before_a_stopped_human_and_counts_it():
     assert safe.u[0] == pytest.approx((v1 - 2.0) / 0.5, abs=1e-6)
     assert safe.u[1] == pytest.approx(paper.u[1])
     # what it applied keeps the separation (checked independently of the filter's bisection)
-    pos, vel, cov = human_state(est)
     lim = _planner(preset="safe")._limits
-    check = check_control(robot, safe.u, pos, vel, cov, lim, 0.5, 0.1, 0.001)
+    check = check_control(robot, safe.u, Hazard.from_estimate(est, 0.1, 0.001), lim, 0.5)
     assert safe.info["yield_brake"] == 0.0
     assert check.clearance >= check.required - 1e-6
 
