@@ -171,7 +171,6 @@ class UnicycleSQP:
         if s.comfort == "soft":
             check[self.r_clo : self.r_chi + N] = False
         self._check_rows = check
-        self._A_vals: np.ndarray | None = None
         A = Pattern(r, nv)
         for rr, cc in rows:
             A.add(rr, cc)
@@ -235,7 +234,6 @@ class UnicycleSQP:
         for iters in range(1, s.max_iters + 1):  # noqa: B007 - used after the loop
             P_vals, q, A_vals, lo, up, x0 = self._values(prob, n, U, X, mu)
             res = self.qp.solve(P_vals, q, A_vals, lo, up, x0=x0, y0=y)
-            self._A_vals = A_vals
             status = res.status
             if status == "infeasible" and s.elastic:
                 # the distance rows cannot all hold: free their slacks (exact L1 penalty)
