@@ -6,7 +6,6 @@ Reduced: 2 participants, no habituation, 2 PIBBO updates (30 trials; ABBA 1 upda
 (REFERENCE B 1, 2, 5).
 """
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -29,24 +28,15 @@ def _reduced(tmp_path: Path, name: str, updates: int = 2) -> Path:
     )
     text = text.replace("trials = 180", f"trials = {15 * updates}")
     text = text.replace(f"[{FIRST}]", f"[{REDUCED_FIRST}]").replace("trials = 15\n", "trials = 2\n")
-    for npz in STUDIES.glob("legible_*.npz"):
-        shutil.copy(npz, tmp_path / npz.name)
     out = tmp_path / f"{name}.toml"
     out.write_text(text)
     return out
 
 
-def _run(study: Path, out: Path, *extra: str) -> pd.DataFrame:
-    args = ["run", str(study), "--out", str(out), "--no-progress", "--workers", "2", *extra]
-    assert main(args) == 0
-    assert "Failed sessions" not in (out / "summary.txt").read_text()
-    return pd.read_csv(out / "episodes.csv", keep_default_na=False)
-
-
-def test_adapt_reduced(tmp_path):
+def test_adapt_reduced(tmp_path, legible_artifacts, run_study):
     study = _reduced(tmp_path, "legible_adapt")
     assert main(["validate", str(study)]) == 0
-    table = _run(study, tmp_path / "run", "--participants", "2")
+    table = run_study(study, tmp_path / "run", "--participants", "2")
     assert len(table) == 2 * 30
     upd = pd.to_numeric(table["planner.pibbo_update"])
     assert upd.iloc[:30].tolist() == [0.0] * 15 + [1.0] * 15
@@ -72,19 +62,20 @@ def test_adapt_reduced(tmp_path):
     assert np.allclose(model.predict(chi), mean, atol=1e-9)
 
 
-def test_abba_and_safety_reduced(tmp_path):
+def test_abba_and_safety_reduced(tmp_path, legible_artifacts, run_study):
     abba = _reduced(tmp_path, "legible_abba", updates=1)
-    table = _run(abba, tmp_path / "abba", "--participants", "2")
+    table = run_study(abba, tmp_path / "abba", "--participants", "2")
     assert set(table.condition) == {"adaptive", "non-adaptive"}
     fixed = table[table.condition == "non-adaptive"]
     assert (pd.to_numeric(fixed["planner.pibbo_covar_g0"]) == 200.0).all()
-    table = _run(_reduced(tmp_path, "legible_safety"), tmp_path / "safety", "--participants", "2")
+    safety = _reduced(tmp_path, "legible_safety")
+    table = run_study(safety, tmp_path / "safety", "--participants", "2")
     assert len(table) == 2 * 3 * 2
     assert pd.to_numeric(table["collision_onsets"]).notna().all()
 
 
-def _full(tmp_path: Path, name: str) -> pd.DataFrame:
-    return _run(STUDIES / f"{name}.toml", tmp_path / name)
+def _full(run_study, tmp_path: Path, name: str) -> pd.DataFrame:
+    return run_study(STUDIES / f"{name}.toml", tmp_path / name)
 
 
 def _block_means(table: pd.DataFrame, column: str, trials) -> pd.Series:
@@ -95,10 +86,10 @@ def _block_means(table: pd.DataFrame, column: str, trials) -> pd.Series:
 
 
 @pytest.mark.slow
-def test_adapt_claim_cost_falls(tmp_path):
+def test_adapt_claim_cost_falls(tmp_path, run_study):
     from scipy import stats
 
-    table = _full(tmp_path, "legible_adapt")
+    table = _full(run_study, tmp_path, "legible_adapt")
     first = _block_means(table, "planner.V", range(30, 45))
     last = _block_means(table, "planner.V", range(165, 180))
     assert last.mean() < first.mean()
@@ -109,8 +100,8 @@ def test_adapt_claim_cost_falls(tmp_path):
 
 
 @pytest.mark.slow
-def test_abba_claim_adaptive_falls_more(tmp_path):
-    table = _full(tmp_path, "legible_abba")
+def test_abba_claim_adaptive_falls_more(tmp_path, run_study):
+    table = _full(run_study, tmp_path, "legible_abba")
     first = _block_means(table, "planner.V", range(30, 45)).groupby("condition").mean()
     last = _block_means(table, "planner.V", range(165, 180)).groupby("condition").mean()
     change = (last - first) / first
@@ -118,8 +109,8 @@ def test_abba_claim_adaptive_falls_more(tmp_path):
 
 
 @pytest.mark.slow
-def test_safety_claim_radial_field_has_no_contact(tmp_path):
-    table = _full(tmp_path, "legible_safety")
+def test_safety_claim_radial_field_has_no_contact(tmp_path, run_study):
+    table = _full(run_study, tmp_path, "legible_safety")
     contacts = table.groupby("condition")["collision_onsets"].apply(
         lambda s: pd.to_numeric(s).sum()
     )

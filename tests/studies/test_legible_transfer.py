@@ -6,7 +6,6 @@ two observers per group. Full size (HRISTUDY_SLOW=1): the shipped test study wit
 regression, checking the direction of the paper's claim (REFERENCE B 4).
 """
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -25,53 +24,48 @@ LAST = "[" + ", ".join(str(i) for i in range(-15, 0)) + "]"
 UPDATES = "[" + ", ".join(str(i) for i in range(30, 180)) + "]"
 
 
-def _copy_artifacts(tmp_path: Path) -> None:
-    for npz in STUDIES.glob("legible_*.npz"):
-        shutil.copy(npz, tmp_path / npz.name)
+def _reduced(tmp_path: Path, name: str, changes: tuple[tuple[str, str], ...]) -> Path:
+    """``studies/NAME.toml`` with each ``(old, new)`` replaced (each ``old`` must occur)."""
+    text = (STUDIES / f"{name}.toml").read_text()
+    for old, new in changes:
+        assert old in text, old
+        text = text.replace(old, new)
+    out = tmp_path / f"{name}.toml"
+    out.write_text(text)
+    return out
 
 
 def _reduced_train(tmp_path: Path) -> Path:
-    text = (STUDIES / "legible_transfer_train.toml").read_text()
-    for old, new in (
-        ("n_updates = 10", "n_updates = 1, rollouts_per_goal = 1"),
-        ("trials = 150", "trials = 3"),
-        ("count = 3\n", "count = 1\n"),
-        (FIRST, "[0, 1, 2]"),
-        (LAST, "[-3, -2, -1]"),
-    ):
-        assert old in text, old
-        text = text.replace(old, new)
-    out = tmp_path / "legible_transfer_train.toml"
-    out.write_text(text)
-    return out
+    return _reduced(
+        tmp_path,
+        "legible_transfer_train",
+        (
+            ("n_updates = 10", "n_updates = 1, rollouts_per_goal = 1"),
+            ("trials = 150", "trials = 3"),
+            ("count = 3\n", "count = 1\n"),
+            (FIRST, "[0, 1, 2]"),
+            (LAST, "[-3, -2, -1]"),
+        ),
+    )
 
 
 def _reduced_test(tmp_path: Path) -> Path:
-    text = (STUDIES / "legible_transfer.toml").read_text()
-    for old, new in (
+    return _reduced(
+        tmp_path,
+        "legible_transfer",
         (
-            "habituation_trials = 30, n_updates = 10",
-            "habituation_trials = 0, n_updates = 2, rollouts_per_goal = 1",
+            (
+                "habituation_trials = 30, n_updates = 10",
+                "habituation_trials = 0, n_updates = 2, rollouts_per_goal = 1",
+            ),
+            ("trials = 180", "trials = 6"),
+            ("count = 6\n", "count = 2\n"),
+            (UPDATES, "[0, 1, 2, 3, 4, 5]"),
+            (FIRST_HAB, "[0, 1, 2]"),
+            (SECOND_HAB, "[3, 4, 5]"),
+            (LAST, "[-3, -2, -1]"),
         ),
-        ("trials = 180", "trials = 6"),
-        ("count = 6\n", "count = 2\n"),
-        (UPDATES, "[0, 1, 2, 3, 4, 5]"),
-        (FIRST_HAB, "[0, 1, 2]"),
-        (SECOND_HAB, "[3, 4, 5]"),
-        (LAST, "[-3, -2, -1]"),
-    ):
-        assert old in text, old
-        text = text.replace(old, new)
-    out = tmp_path / "legible_transfer.toml"
-    out.write_text(text)
-    return out
-
-
-def _run(study: Path, out: Path, *extra: str) -> pd.DataFrame:
-    args = ["run", str(study), "--out", str(out), "--no-progress", "--workers", "2", *extra]
-    assert main(args) == 0
-    assert "Failed sessions" not in (out / "summary.txt").read_text()
-    return pd.read_csv(out / "episodes.csv", keep_default_na=False)
+    )
 
 
 def test_shipped_transfer_studies_validate():
@@ -79,13 +73,12 @@ def test_shipped_transfer_studies_validate():
     assert main(["validate", str(STUDIES / "legible_transfer.toml")]) == 0
 
 
-def test_transfer_reduced(tmp_path):
+def test_transfer_reduced(tmp_path, legible_artifacts, run_study):
     from hristudy.core.results import RunFolder
     from hristudy.plugins.arm.lattice import CONFIGURATIONS, lattice_coordinates
     from hristudy.plugins.dmp.regression import WeightRegression, configuration_features
 
-    _copy_artifacts(tmp_path)
-    train = _run(_reduced_train(tmp_path), tmp_path / "train")
+    train = run_study(_reduced_train(tmp_path), tmp_path / "train")
     assert len(train) == 6 * 3 and set(train.group) == set(train.condition)
     exports = RunFolder(tmp_path / "train").load_exports("planner")
     layouts = {(e["condition"], tuple(map(tuple, e["arrays"]["goal_plane"]))) for e in exports}
@@ -104,7 +97,7 @@ def test_transfer_reduced(tmp_path):
     model = WeightRegression.load(reg_b)
     assert model.rank == 6
     # the test study starts the trained group from the regression's weights for D
-    test = _run(_reduced_test(tmp_path), tmp_path / "test")
+    test = run_study(_reduced_test(tmp_path), tmp_path / "test")
     assert set(test.group) == {"trained", "untrained"} and len(test) == 4 * 6
     covar = test[test.trial == 0].groupby("group")["planner.pibbo_covar_g0"].first()
     assert covar["trained"] == pytest.approx(100.0) and covar["untrained"] == pytest.approx(200.0)
@@ -114,11 +107,10 @@ def test_transfer_reduced(tmp_path):
     assert "-20.0 %" in summary and "-10.0 %" in summary
 
 
-def test_defaults_give_mains_numbers(tmp_path):
+def test_defaults_give_mains_numbers(tmp_path, legible_artifacts):
     """A short legible_adapt run (1 participant, 3 habituation trials, 1 update, 4 trials)
     gives the numbers it gave before the lattice and mounting options existed (recorded on
     main's code, commit 4c1dcac)."""
-    _copy_artifacts(tmp_path)
     text = (STUDIES / "legible_adapt.toml").read_text()
     text = text.replace(
         "habituation_trials = 30, n_updates = 10", "habituation_trials = 3, n_updates = 1"
@@ -127,6 +119,7 @@ def test_defaults_give_mains_numbers(tmp_path):
     study = tmp_path / "adapt.toml"
     study.write_text(text)
     args = ["run", str(study), "--out", str(tmp_path / "run"), "--no-progress", "--workers", "1"]
+    # exits 1: the study's analyses name trials a 4-trial run does not have; the episodes stand
     main([*args, "--participants", "1", "--trials", "4"])
     table = pd.read_csv(tmp_path / "run" / "episodes.csv")
     v = [12.844723002395433, 11.91922910272849, 11.564708948673363, 8.746563209416905]
@@ -140,14 +133,14 @@ def _updates(table: pd.DataFrame, column: str, trials) -> pd.Series:
     return rows.groupby("group")[column].apply(lambda s: pd.to_numeric(s).mean())
 
 
-def _full(tmp_path: Path) -> pd.DataFrame:
-    return _run(STUDIES / "legible_transfer.toml", tmp_path / "transfer")
+def _full(run_study, tmp_path: Path) -> pd.DataFrame:
+    return run_study(STUDIES / "legible_transfer.toml", tmp_path / "transfer")
 
 
 @pytest.mark.slow
-def test_transfer_claim(tmp_path):
+def test_transfer_claim(tmp_path, run_study):
     """What of claim 4 holds in our simulation (docs/replications/legible.md)."""
-    table = _full(tmp_path)
+    table = _full(run_study, tmp_path)
     for column in ("planner.V", "planner.V_pred"):
         first = _updates(table, column, range(30, 45))
         last = _updates(table, column, range(165, 180))
@@ -158,8 +151,8 @@ def test_transfer_claim(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="not reproduced: the untrained V_pred falls more (-38 %)")
-def test_transfer_claim_trained_falls_more(tmp_path):
-    table = _full(tmp_path)
+def test_transfer_claim_trained_falls_more(tmp_path, run_study):
+    table = _full(run_study, tmp_path)
     first = _updates(table, "planner.V_pred", range(30, 45))
     last = _updates(table, "planner.V_pred", range(165, 180))
     change = (last - first) / first
