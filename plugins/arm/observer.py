@@ -67,7 +67,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from hristudy.core.components import Trait
-from hristudy.core.params import ParamSchema, param
+from hristudy.core.params import ParameterError, ParamSchema, param
 from hristudy.core.types import Participant, TrialOutcome, World
 
 from .lattice import eye_position, project_to_plane
@@ -125,6 +125,7 @@ _NOISE_TAU = 0.2  # s, correlation time of the perception noise
 _PLAIN_DISTANCE = 0.03  # m: a flange this close to a goal makes the goal plain
 _MOVED = 0.01  # m: the observer commits only once the flange has visibly moved
 _REST_SPEED = 0.02  # m/s: a flange slower than this is at rest (commit_at_rest)
+_EYE_OFF_PLANE = 0.05  # m: an eye on the goal plane sees no image of it
 
 
 class ObserverParams(ArmParams):
@@ -145,10 +146,10 @@ class ObserverParams(ArmParams):
         doc="Commit after the flange, having moved, rests this long (s) short of every goal "
         "(0: never; then a robot stalled off its goal leaves the observer waiting).",
     )
-    observer_eye: list[float] = param(
-        [],
-        doc="The observer's eye (m) when mounting_deg is set (empty: the mounting's, "
-        "docs/plugins/arm.md).",
+    observer_eye: Point3 | None = param(
+        None,
+        doc="The observer's eye (m) when mounting_deg is set, at least 5 cm off the goal plane "
+        "(None: the mounting's, docs/plugins/arm.md).",
     )
 
 
@@ -314,6 +315,27 @@ class ArmObserverSimulator(ArmSimulator):
     }
     learns: ClassVar[bool] = True
 
+    @classmethod
+    def validate_params(cls, params: Mapping[str, Any], where: str = "") -> ObserverParams:
+        """The arm world's checks, then the observer's eye off the goal plane.
+
+        Raises
+        ------
+        ParameterError
+            With ``where.key: problem`` lines naming the offending key.
+        """
+        p = super().validate_params(params, where)
+        plane_x = p.lattice_centre[0]
+        if p.observer_eye is not None and abs(p.observer_eye[0] - plane_x) < _EYE_OFF_PLANE:
+            where = where or f"{cls.kind} {cls.name!r}"
+            raise ParameterError(
+                [
+                    f"{where}.observer_eye: must be at least {_EYE_OFF_PLANE:g} m off the goal "
+                    f"plane x = {plane_x:g}, got x = {p.observer_eye[0]:g}"
+                ]
+            )
+        return p
+
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
         p = self.params
@@ -333,17 +355,8 @@ class ArmObserverSimulator(ArmSimulator):
         self.view: View | None = None
         if p.mounting_deg is not None:
             centre = np.array(p.lattice_centre, dtype=float)
-            eye = (
-                np.array(p.observer_eye, dtype=float)
-                if p.observer_eye
-                else eye_position(p.mounting_deg, centre)
-            )
-            if eye.shape != (3,) or abs(eye[0] - centre[0]) < 0.05:
-                raise ValueError(
-                    "arm-observer: observer_eye must be [x, y, z] at least 5 cm off the goal "
-                    f"plane x = {centre[0]:g}"
-                )
-            self.view = View(eye, centre[0])
+            eye = p.observer_eye or eye_position(p.mounting_deg, centre)
+            self.view = View(np.array(eye, dtype=float), centre[0])
         self.templates = np.zeros((n, _MEMORY_STEPS, 3))
         self.counts = np.zeros(n)
 

@@ -133,6 +133,18 @@ def test_goal_config_sets_goals_and_goal_plane():
             ArmSimulator.validate_params(bad)
 
 
+def test_an_observer_eye_on_the_goal_plane_is_rejected_at_its_key():
+    from hristudy.plugins.arm.observer import ArmObserverSimulator
+
+    where = "world 'arm-observer'"
+    with pytest.raises(ParameterError, match=r"observer_eye: must be at least 0.05 m off"):
+        ArmObserverSimulator.validate_params({"observer_eye": [1.02, 0.0, 0.7]}, where)
+    with pytest.raises(ParameterError, match="observer_eye"):
+        ArmObserverSimulator.validate_params({"observer_eye": [1.0, 0.0]}, where)
+    p = ArmObserverSimulator.validate_params({"observer_eye": [0.25, 0.0, 0.7]}, where)
+    assert p.observer_eye == [0.25, 0.0, 0.7]
+
+
 def test_defaults_keep_the_legacy_world():
     pytest.importorskip("dartpy")
     from hristudy.plugins.arm.observer import ArmObserverSimulator
