@@ -21,7 +21,7 @@ import importlib.util
 import inspect
 import os
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -286,15 +286,17 @@ class Plugins:
 
     def distributions(self) -> dict[str, str]:
         """Distribution name -> version of every package that contributed a plugin."""
-        return dict(_cached(("versions", tuple(self._plugin_distributions())), _versions))
+        names = tuple(self._plugin_distributions())
+        return dict(_cached(("versions", names), lambda: _versions(names)))
 
     def dependencies(self) -> dict[str, str]:
         """Distribution name -> version of every installed library the plugins' packages
         require (recursively, extras included when installed), for the manifest."""
-        return dict(_cached(("requires", tuple(self._plugin_distributions())), _requirements))
+        names = tuple(self._plugin_distributions())
+        return dict(_cached(("requires", names), lambda: _requirements(names)))
 
     def _plugin_distributions(self) -> list[str]:
-        owners = _cached(("owners",), lambda _: metadata.packages_distributions())
+        owners = _cached(("owners",), metadata.packages_distributions)
         found: list[str] = []
         for plugin in self.pm.get_plugins():
             module = getattr(plugin, "__name__", type(plugin).__module__)
@@ -307,8 +309,8 @@ class Plugins:
 _INSTALLED: dict[tuple, Any] = {}
 
 
-def _cached(key: tuple, compute: Any) -> Any:
-    """``compute(key[1:])`` once per process and import path (``sys.path``).
+def _cached(key: tuple, compute: Callable[[], Any]) -> Any:
+    """``compute()`` once per ``key``, process and import path (``sys.path``).
 
     What is installed is read from every distribution's metadata files (a quarter of a
     second and more); within one process it answers the same for the same import path, so
@@ -316,7 +318,7 @@ def _cached(key: tuple, compute: Any) -> Any:
     """
     full = (tuple(sys.path), *key)
     if full not in _INSTALLED:
-        _INSTALLED[full] = compute(*key[1:]) if len(key) > 1 else compute(None)
+        _INSTALLED[full] = compute()
     return _INSTALLED[full]
 
 

@@ -97,7 +97,7 @@ class GreedyPlanner(Planner):
         self._shapes = Shapes.from_obstacles(world.obstacles)
         span = self._shapes.span
         self._convex = (span <= np.pi + 1e-12) | (span >= 2 * np.pi - 1e-12)
-        self._subsets: dict[tuple[int, ...], Shapes] = {}
+        self._subsets = {}
 
     def plan(
         self,
@@ -140,8 +140,9 @@ class GreedyPlanner(Planner):
     def _guard(self, p1, th, v, a, w, margin) -> tuple[float, float, float]:
         """Keep the next segment ``p1 -> p2`` clear of obstacles (see module doc, step 4)."""
         lim, dt = self._limits, self.params.dt
-        look = max((v + a * dt) * dt, 0.5 * margin, 0.1)  # the look-ahead of the last resort
-        shapes = self._near(p1, max(max(v + a * dt, 0.0) * dt, look), margin)
+        # the look-ahead of the last resort, also the longest segment any candidate below takes
+        look = max((v + a * dt) * dt, 0.5 * margin, 0.1)
+        shapes = self._near(p1, look, margin)
         if shapes is None:  # every segment is provably clear of every obstacle
             return a, w, 0.0
         cands = np.linspace(*lim.turn_rate, _N_TURN_CANDIDATES)
