@@ -6,6 +6,7 @@ Usage::
 
 Prints, per run and condition, the mean of ``planner.V`` and ``planner.V_pred`` per PIBBO
 update with a 95 % t interval across participants, the percent change first -> last update,
+for a run with both robots the paired t-test adaptive vs non-adaptive per update,
 and for the adaptive sessions the signed lateral deviation of each goal's converged DMP path
 at mid path (from the exported weights, ``sessions/KEY/planner.npz``): the horizontal offset
 from the straight start-goal line, perpendicular to it, positive to the left of the direction
@@ -68,6 +69,21 @@ def converged_paths(run: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(paths), start, goals
 
 
+def paired_per_update(table: pd.DataFrame, column: str, first: str, second: str) -> None:
+    """Print, per update, the paired t-test of ``column`` between two conditions."""
+    t = table[pd.to_numeric(table["planner.habituation"]) == 0].copy()
+    t["update"] = pd.to_numeric(t["planner.pibbo_update"]).astype(int) + 1
+    t[column] = pd.to_numeric(t[column])
+    means = t.groupby(["update", "participant", "condition"])[column].mean().unstack()
+    for update, m in means.groupby(level="update"):
+        diff = m[second] - m[first]
+        res = stats.ttest_rel(m[second], m[first])
+        print(
+            f"{column} update {update}: {second} - {first} M_diff = {diff.mean():+.2f}, "
+            f"t({len(diff) - 1}) = {res.statistic:.2f}, p = {res.pvalue:.4f}"
+        )
+
+
 def main(runs: list[str]) -> None:
     import matplotlib
 
@@ -90,6 +106,8 @@ def main(runs: list[str]) -> None:
                 label = f"{Path(run).name}: {cond}"
                 ax.plot(g["update"], g.M, marker="o", label=label)
                 ax.fill_between(g["update"], g.M - g.half, g.M + g.half, alpha=0.2)
+            if {"adaptive", "non-adaptive"} <= set(table["condition"]):
+                paired_per_update(table, column, "non-adaptive", "adaptive")
             ax.set_xlabel("PIBBO update")
             ax.set_ylabel(column.split(".")[1])
         paths, start, goals = converged_paths(Path(run))
