@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -13,11 +14,13 @@ from hristudy.core.registry import lazy_import
 from hristudy.core.types import Action, Estimate, Participant, Prediction, Timing, World
 
 from .geometry import Shapes, separation
+from .qp import DIRECT
 from .scene import Limits, chance_margin, human_reference, limits_from
 from .sqp import Problem, Settings, UnicycleSQP
 from .yielding import Hazard, brake_control, filter_control
 
 # Used in .qp when solving; named here so the registry knows what ``mpc`` needs.
+daqp = lazy_import("daqp", install="hristudy[field]")
 osqp = lazy_import("osqp", install="hristudy[field]")
 qpsolvers = lazy_import("qpsolvers", install="hristudy[field]")
 
@@ -201,7 +204,9 @@ class MPCParams(ParamSchema):
         doc="Human speed v_h per stage: from the predicted positions, or the estimate's speed.",
     )
     solver: str = param(
-        "osqp", doc="QP solver: 'osqp' (OSQP API directly) or another qpsolvers name."
+        "daqp",
+        doc="QP solver: 'daqp' (dense active set) or 'osqp' (ADMM), each through its own "
+        "API, or another qpsolvers name.",
     )
     max_sqp_iters: int = param(15, ge=1, le=200, doc="SQP iterations per horizon at most.")
     sqp_tol: float = param(1e-4, gt=0.0, doc="SQP stops when no control changes by more.")
@@ -251,7 +256,9 @@ class MPCParams(ParamSchema):
     @field_validator("solver")
     @classmethod
     def _known_solver(cls, value: str) -> str:
-        if value == "osqp":
+        if value in DIRECT:
+            if importlib.util.find_spec(value) is None:
+                raise ValueError(f"QP solver {value!r} is not installed: pip install {value}")
             return value
         import qpsolvers
 

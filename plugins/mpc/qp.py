@@ -1,13 +1,27 @@
-"""Sparse QP with a fixed sparsity pattern and its solver back ends.
+"""QP with a fixed sparsity pattern and its solver back ends.
 
 The QP is ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` (OSQP's form). Its pattern is fixed
-when the planner is reset; each SQP iteration only changes the values (OSQP ``update``),
-so OSQP factorises the KKT structure once. Other solvers are reached through
-``qpsolvers.solve_qp`` after converting the two-sided rows to ``Gx <= h`` and ``Ax = b``.
+when the planner is reset; each SQP iteration only changes the values.
+
+Back ends:
+
+- ``"daqp"`` (default of the MPC): DAQP, a dual active-set solver for dense QPs. At the
+  MPC's size (N = 5: 40 variables, 102 rows) an active-set method ends on the exact
+  solution of its active set in a few dozen pivots, where ADMM needs hundreds of
+  iterations to reach 1e-6: DAQP's solves take about a seventh of OSQP's. The dense
+  matrices are filled in place from the slot values (no sparse conversion per solve).
+- ``"osqp"``: the OSQP API directly (set up once, then ``update``: OSQP factorises the KKT
+  structure once).
+- any other name: ``qpsolvers.solve_qp`` after converting the two-sided rows to
+  ``Gx <= h`` and ``Ax = b``.
+
+Neither direct back end takes a status other than its own "solved" as solved; see
+:class:`QPSolver` for the retries and the second opinion.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,9 +30,14 @@ from hristudy.core.registry import lazy_import
 
 sp = lazy_import("scipy.sparse", install="scipy")  # imported at first use (start-up time)
 
-__all__ = ["INF", "Pattern", "QPResult", "QPSolver"]
+__all__ = ["DIRECT", "INF", "Pattern", "QPResult", "QPSolver"]
 
 INF = np.inf
+DIRECT = ("daqp", "osqp")
+"""Solvers called through their own API (the others through qpsolvers)."""
+
+_DAQP_INF = 1e30  # DAQP's bound for "no bound"
+_DAQP_EQUALITY = 5  # DAQP's sense flag of an equality row
 
 
 class Pattern:
@@ -65,6 +84,32 @@ class QPResult:
     info: dict = field(default_factory=dict)
 
 
+class _Dense:
+    """Dense copies of the sparse ``P`` (upper triangle, mirrored) and ``A``, filled in place."""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix) -> None:
+        self.H = np.zeros(P.shape)
+        self.A = np.zeros(A.shape)
+        rows, cols = self._P_at = self._coordinates(P)
+        self._P_off = rows != cols
+        self._P_mirror = (cols[self._P_off], rows[self._P_off])
+        self._A_at = self._coordinates(A)
+
+    @staticmethod
+    def _coordinates(m: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
+        """(row, column) of each entry of ``m.data``."""
+        return m.indices.copy(), np.repeat(np.arange(m.shape[1]), np.diff(m.indptr))
+
+    def fill(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` and ``A`` with these data (CSC order); the arrays are reused."""
+        self.H[self._P_at] = P_data
+        if self._P_mirror[0].size:
+            self.H[self._P_mirror] = P_data[self._P_off]
+        self.A[self._A_at] = A_data
+        return self.H, self.A
+
+
+@functools.cache
 def _installed(name: str) -> bool:
     import qpsolvers
 
@@ -88,8 +133,8 @@ class QPSolver:
     P_perm, A_perm : np.ndarray
         From :meth:`Pattern.finish`.
     solver : str
-        ``"osqp"`` uses the OSQP Python API directly (setup once, then ``update``); any other
-        name is passed to ``qpsolvers.solve_qp``.
+        ``"daqp"`` (DAQP, dense) or ``"osqp"`` (OSQP's API, setup once, then ``update``)
+        directly; any other name is passed to ``qpsolvers.solve_qp``.
     via_qpsolvers : bool
         Route ``"osqp"`` through qpsolvers as well (for cross-checks).
     eps : float
@@ -100,8 +145,10 @@ class QPSolver:
         qpsolvers name of the solver asked when OSQP's retry is not solved either
         (default Clarabel, an interior-point method; None or not installed: none).
 
-    Only OSQP's ``solved`` counts as solved. "Solved inaccurate" and the iteration limit get
-    one retry from a cold start (the warm start may be the cause) with ten times the
+    Only a solver's own "solved" counts as solved. DAQP: exit flag 1 is solved, -1
+    infeasible; any other flag (cycling, iteration limit, a singular active set) is retried
+    with OSQP (counted in ``n_retries``). OSQP: "solved inaccurate" and the iteration limit
+    get one retry from a cold start (the warm start may be the cause) with ten times the
     iterations; if that is not ``solved`` either, ``second_solver`` solves the same QP; if it
     fails too, the result is ``"failed"`` (never taken as a solution). ``n_retries``,
     ``n_second`` and ``n_failures`` count them since the last :meth:`reset_counts`.
@@ -122,16 +169,17 @@ class QPSolver:
         self.P, self.P_perm = P_pattern.copy(), P_perm
         self.A, self.A_perm = A_pattern.copy(), A_perm
         self.solver = solver
-        self.direct = solver == "osqp" and not via_qpsolvers
+        self.direct = solver in DIRECT and not via_qpsolvers
         self.eps = eps
         self.max_iter = max_iter
         self._osqp = None
         self._ext = None
+        self._dense = None  # DAQP's dense H, A and the slots' coordinates
         self.n_retries = 0
         self.n_failures = 0
         self.n_second = 0
         self.solve_time = 0.0
-        self._second = second_solver if second_solver and _installed(second_solver) else None
+        self._second = second_solver  # checked when first needed (importing qpsolvers is slow)
         """Seconds spent inside OSQP's solve (its own ``solve_time`` plus set-up/update)."""
 
     def reset_counts(self) -> None:
@@ -142,6 +190,7 @@ class QPSolver:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_osqp"] = state["_ext"] = None  # OSQP's workspace does not pickle; rebuilt lazily
+        state["_dense"] = None
         return state
 
     def solve(
@@ -158,8 +207,33 @@ class QPSolver:
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
         if self.direct:
+            if self.solver == "daqp":
+                return self._solve_daqp(q, lo, up, x0, y0)
             return self._solve_osqp(q, lo, up, x0, y0)
         return self._solve_qpsolvers(q, lo, up, x0)
+
+    def _solve_daqp(self, q, lo, up, x0, y0) -> QPResult:
+        import time
+
+        import daqp
+
+        if self._dense is None:
+            self._dense = _Dense(self.P, self.A)
+        H, A = self._dense.fill(self.P.data, self.A.data)
+        lo = np.maximum(lo, -_DAQP_INF)
+        up = np.minimum(up, _DAQP_INF)
+        sense = np.where(lo == up, _DAQP_EQUALITY, 0).astype(np.int32)
+        start = time.perf_counter()
+        x, _, flag, info = daqp.solve(H, q, A, up, lo, sense)
+        self.solve_time += time.perf_counter() - start
+        if flag == 1:
+            return QPResult("solved", np.array(x), np.array(info["lam"]), info["iterations"])
+        if flag == -1:
+            return QPResult("infeasible", None, None, info["iterations"])
+        # cycling, iteration limit, singular active set ...: OSQP solves the same QP
+        self.n_retries += 1
+        return self._solve_osqp(q, np.where(lo <= -_DAQP_INF, -INF, lo),
+                                np.where(up >= _DAQP_INF, INF, up), x0, None)  # fmt: skip
 
     def _solve_osqp(self, q, lo, up, x0, y0) -> QPResult:
         import osqp
@@ -203,7 +277,11 @@ class QPSolver:
             self._osqp.update_settings(max_iter=self.max_iter, warm_starting=True)
             self.solve_time += info.run_time
             status = info.status_val
-        if status in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED) and self._second:
+        if (
+            status in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED)
+            and self._second
+            and _installed(self._second)
+        ):
             # ADMM stalls on some ill-conditioned QPs: an interior-point solve of the same QP
             return self._second_opinion(q, lo, up)
         if status == S.OSQP_SOLVED:

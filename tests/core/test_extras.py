@@ -73,7 +73,8 @@ def test_plugin_libraries_are_extras_not_requirements():
     for library in PLUGIN_LIBRARIES:
         assert library not in required
     extras = project["optional-dependencies"]
-    assert {"pymunk", "osqp", "qpsolvers", "clarabel"} == {d.split(">")[0] for d in extras["field"]}
+    field = {d.split(">")[0] for d in extras["field"]}
+    assert field == {"pymunk", "daqp", "osqp", "qpsolvers", "clarabel"}
     assert extras["arm"][0].startswith("dartpy") and extras["torch"][0].startswith("torch")
 
 

@@ -298,8 +298,8 @@ def test_warm_start_reduces_iterations():
 @pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
 def test_qpsolvers_path_gives_the_direct_osqp_answer():
     world = make_world(SEMI, DISC)
-    direct = planner(world)
-    routed = MPCPlanner()
+    direct = planner(world, solver="osqp")
+    routed = MPCPlanner(solver="osqp")
     routed._via_qpsolvers = True
     routed.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
     h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
@@ -483,7 +483,7 @@ def test_an_osqp_status_other_than_solved_is_never_taken_as_solved():
     # an iteration limit OSQP cannot meet: every QP is retried from a cold start with 10x
     # the iterations and, if still unsolved, counted as a failure, never used as a plan
     world = make_world(SEMI, DISC)
-    mpc = planner(world, qp_max_iter=10, qp_eps=1e-9)
+    mpc = planner(world, solver="osqp", qp_max_iter=10, qp_eps=1e-9)
     h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
     act = mpc.plan(0.0, np.array([66.0, 8.0, 0.0, 1.0]), straight_prediction(0.0, h, hv), None)
     info = act.info
@@ -491,14 +491,70 @@ def test_an_osqp_status_other_than_solved_is_never_taken_as_solved():
     # Clarabel solves what OSQP could not: counted, and the plan is a solved QP's
     assert info["qp_second"] >= 1 and info["qp_failures"] == 0 and info["fallback"] == 0.0
     # without a second solver the unsolved QPs are failures, and no plan uses them
-    mpc = planner(world, qp_max_iter=10, qp_eps=1e-9)
+    mpc = planner(world, solver="osqp", qp_max_iter=10, qp_eps=1e-9)
     mpc._sqp.qp._second = None
     act = mpc.plan(0.0, np.array([66.0, 8.0, 0.0, 1.0]), straight_prediction(0.0, h, hv), None)
     assert act.info["qp_failures"] >= 1 and act.info["qp_second"] == 0
     assert act.info["fallback"] == 1.0 and mpc.last_plan is None
-    ok = planner(world).plan(0.0, np.array([66.0, 8.0, 0.0, 1.0]),
+    ok = planner(world, solver="osqp").plan(0.0, np.array([66.0, 8.0, 0.0, 1.0]),
                              straight_prediction(0.0, h, hv), None)  # fmt: skip
     assert ok.info["qp_failures"] == 0.0 and ok.info["qp_retries"] == 0.0
+
+
+def test_a_daqp_exit_flag_other_than_optimal_is_solved_again_by_osqp(monkeypatch):
+    import daqp
+
+    world = make_world(SEMI, DISC)
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    robot = np.array([66.0, 8.0, 0.0, 1.0])
+    reference = planner(world, solver="osqp").plan(
+        0.0, robot, straight_prediction(0.0, h, hv), None
+    )
+    real = daqp.solve
+
+    def cycling(*args, **kwargs):  # DAQP's exit flag -2: cycling detected
+        x, f, _, info = real(*args, **kwargs)
+        return x, f, -2, info
+
+    monkeypatch.setattr(daqp, "solve", cycling)
+    act = planner(world).plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+    assert act.info["qp_retries"] >= act.info["sqp_iters"] >= 1
+    assert act.info["fallback"] == 0.0 and act.info["qp_failures"] == 0.0
+    np.testing.assert_array_equal(act.u, reference.u)  # OSQP's answer, not DAQP's
+
+
+def test_daqp_and_osqp_give_the_same_plan():
+    world = make_world(SEMI, DISC)
+    h, hv = np.array([70.0, 7.0]), np.array([1.5, 0.2])
+    for robot in (np.array([68.0, 6.0, 0.3, 1.5]), np.array([66.0, 8.0, 0.0, 1.0])):
+        a = planner(world).plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+        b = planner(world, solver="osqp").plan(0.0, robot, straight_prediction(0.0, h, hv), None)
+        np.testing.assert_allclose(a.u, b.u, atol=2e-3)
+        assert a.info["cost"] == pytest.approx(b.info["cost"], rel=1e-4)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_direct_qp_backends_solve_a_hand_computed_qp(solver):
+    # min (x - 1)^2 + (y - 2)^2 + x y / 2  s.t.  x + y <= 1, x = y - 1 (rows), -5 <= x, y <= 5:
+    # on x = y - 1 and x + y = 1 the only point is (0, 1); the unconstrained optimum
+    # violates x + y <= 1, so the answer is the intersection of the two rows
+    from hristudy.plugins.mpc.qp import Pattern, QPSolver
+
+    P, A = Pattern(2, 2), Pattern(3, 2)
+    p_slots = [P.add(0, 0), P.add(0, 1), P.add(1, 1)]
+    a_slots = [A.add(0, 0), A.add(0, 1), A.add(1, 0), A.add(1, 1), A.add(2, 0), A.add(2, 1)]
+    (Pm, Pperm), (Am, Aperm) = P.finish(), A.finish()
+    qp = QPSolver(Pm, Pperm, Am, Aperm, solver=solver)
+    P_vals = np.array([2.0, 0.5, 2.0])[np.argsort(p_slots)]
+    A_vals = np.array([1.0, 1.0, 1.0, -1.0, 1.0, 0.0])[np.argsort(a_slots)]
+    res = qp.solve(P_vals, np.array([-2.0, -4.0]), A_vals, np.array([-np.inf, -1.0, -5.0]),
+                   np.array([1.0, -1.0, 5.0]))  # fmt: skip
+    assert res.status == "solved"
+    np.testing.assert_allclose(res.x, [0.0, 1.0], atol=1e-6)
+    # infeasible rows (x + y <= 1 and x + y >= 2 via the third row on x) are reported so
+    res = qp.solve(P_vals, np.array([-2.0, -4.0]), np.array([1.0, 1.0, 1.0, -1.0, 1.0, 1.0]),
+                   np.array([-np.inf, -1.0, 2.0]), np.array([1.0, -1.0, 5.0]))  # fmt: skip
+    assert res.status == "infeasible"
 
 
 def test_failed_qp_status_ends_the_sqp(monkeypatch):
