@@ -1,17 +1,19 @@
-"""Benchmark: the ``mpc`` planner's SQP (OSQP) beside CasADi + IPOPT on the same problems.
+"""Benchmark: the ``mpc`` planner's SQP beside CasADi + IPOPT on the same problems.
 
 A closed loop on the paper's field (REFERENCE A obstacles): a scripted human walks from
 (10, 3.33) towards the first destinations past the small circle; the robot runs ``mpc``.
 At every control step the *same* problem (eq. 6) is also solved by IPOPT (CasADi Opti, built
 once, parameters updated, warm-started from its shifted previous solution) at a matched
 tolerance: IPOPT's ``tol`` equals the SQP's relative stopping tolerance ``sqp_rtol`` (and
-``--ipopt-tol`` sets another). Prints the time per plan beside the time spent inside OSQP
-(goal: a plan at most 2x the solver's time; the ratio of the means, and the median of the
-per-plan ratios, which a plan preempted by other jobs on a loaded machine moves less), the
-speed ratio against IPOPT (goal: SQP >= 3x faster) and the cost difference (goal: within
-1 %).
+``--ipopt-tol`` sets another). For each QP back end (``--solver``: DAQP, the default, and
+OSQP) it prints the time per plan beside the time spent inside the QP solver (issue 12's
+goal for OSQP: a plan at most 2x the solver's time; the ratio of the means, and the median
+of the per-plan ratios, which a plan preempted by other jobs on a loaded machine moves
+less), the speed ratio against IPOPT (goal: SQP >= 3x faster) and the cost difference
+(goal: within 1 %).
 
-Run: ``.venv/bin/python bench/bench_mpc.py [--steps 80] [--objective 2014] [--ipopt-tol T]``
+Run: ``.venv/bin/python bench/bench_mpc.py [--steps 80] [--objective 2014] [--solver daqp]
+[--ipopt-tol T]``
 """
 
 from __future__ import annotations
@@ -45,9 +47,9 @@ def human_at(t: np.ndarray, speed: float = 1.5) -> np.ndarray:
     return WAYPOINTS[i] + ((s - cum[i]) / length[i])[..., None] * seg[i]
 
 
-def run(steps: int, objective: str, ipopt_tol: float | None = None) -> None:
+def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None) -> None:
     world = World("unicycle", 0.05, np.array([[0, 100], [0, 100]]), obstacles=OBSTACLES)
-    mpc = MPCPlanner(objective=objective)
+    mpc = MPCPlanner(objective=objective, solver=solver)
     mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world)
     tol = mpc.params.sqp_rtol if ipopt_tol is None else ipopt_tol
     ref = IpoptReference(mpc.settings(), mpc._shapes, tol=tol)
@@ -77,14 +79,16 @@ def run(steps: int, objective: str, ipopt_tol: float | None = None) -> None:
     tq = np.array(t_qp[1:]) * 1e3
     rel = np.array(rel) * 100
     print(
-        f"objective {objective}, {steps} control steps, horizon {N}, dt {dt} s, "
-        f"IPOPT tol {tol:g} (SQP rtol {mpc.params.sqp_rtol:g}, OSQP eps {mpc.params.qp_eps:g})"
+        f"objective {objective}, QP solver {solver}, {steps} control steps, horizon {N}, "
+        f"dt {dt} s, IPOPT tol {tol:g} (SQP rtol {mpc.params.sqp_rtol:g}, QP eps "
+        f"{mpc.params.qp_eps:g})"
     )
-    print(f"  SQP/OSQP : mean {ts.mean():7.2f} ms  median {np.median(ts):7.2f} ms  "
+    name = solver.upper()
+    print(f"  SQP/{name} : mean {ts.mean():7.2f} ms  median {np.median(ts):7.2f} ms  "
           f"max {ts.max():7.2f} ms  (SQP iterations mean {np.mean(iters):.1f})")  # fmt: skip
-    print(f"  inside OSQP: mean {tq.mean():7.2f} ms per plan; plan / solver time "
-          f"{ts.mean() / tq.mean():.2f}x  (goal <= 2x; median over plans "
-          f"{np.median(ts / tq):.2f}x)")  # fmt: skip
+    print(f"  inside {name}: mean {tq.mean():7.2f} ms per plan; plan / solver time "
+          f"{ts.mean() / tq.mean():.2f}x  (median over plans {np.median(ts / tq):.2f}x); "
+          f"outside the solver {ts.mean() - tq.mean():.2f} ms per plan")  # fmt: skip
     print(f"  IPOPT    : mean {ti.mean():7.2f} ms  median {np.median(ti):7.2f} ms  "
           f"max {ti.max():7.2f} ms")  # fmt: skip
     print(f"  ratio IPOPT/SQP (mean time): {ti.mean() / ts.mean():.2f}x  (goal >= 3x)")
@@ -97,10 +101,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=80)
     ap.add_argument("--objective", choices=["2014", "2015", "both"], default="both")
+    ap.add_argument("--solver", choices=["daqp", "osqp", "both"], default="both")
     ap.add_argument("--ipopt-tol", type=float, default=None, help="default: the SQP's rtol")
     args = ap.parse_args()
     for obj in ("2014", "2015") if args.objective == "both" else (args.objective,):
-        run(args.steps, obj, args.ipopt_tol)
+        for solver in ("daqp", "osqp") if args.solver == "both" else (args.solver,):
+            run(args.steps, obj, solver, args.ipopt_tol)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ it first runs the same measurement on the code and study file of git revision ``
 with ``git archive`` into a temporary folder and imported in a subprocess instead of this
 checkout), so both lines come from one run on one machine, side by side, and prints the
 speed-up. The 1-worker line also gives the CPU time of the process that ran the sessions
-and how much of it OSQP's solves took (the QP wrapper included): on a machine shared with
+and how much of it the MPC's QP solves took (``QPSolver.solve``: the back end the study's
+planner uses, DAQP or OSQP, with its wrapper): on a machine shared with
 other jobs the wall-clock rates move with their load (the two halves of a side-by-side run
 do not see the same load), the CPU time much less.
 
@@ -67,7 +68,7 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
             cpu_rate = simulated / cpu
             extra = (
                 f" ({cpu:.1f} CPU s = {cpu_rate:.0f} simulated s per CPU s, of which "
-                f"{qp_cpu[0]:.2f} CPU s in {qp_cpu[1]} OSQP solves)"
+                f"{qp_cpu[0]:.2f} CPU s in {qp_cpu[1]} QP solves)"
             )
         print(
             f"{label}accompany, {len(plan.sessions)} sessions, {workers} worker(s): "
@@ -80,11 +81,11 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
 
 @contextlib.contextmanager
 def _qp_clock():
-    """CPU seconds and count of the MPC's OSQP solves in this process while in the block."""
+    """CPU seconds and count of the MPC's QP solves in this process while in the block."""
     from hristudy.plugins.mpc.qp import QPSolver
 
     total = [0.0, 0]
-    original = QPSolver._solve_osqp
+    original = QPSolver.solve
 
     def timed(self, *args, **kwargs):
         start = time.thread_time()
@@ -94,11 +95,11 @@ def _qp_clock():
             total[0] += time.thread_time() - start
             total[1] += 1
 
-    QPSolver._solve_osqp = timed
+    QPSolver.solve = timed
     try:
         yield total
     finally:
-        QPSolver._solve_osqp = original
+        QPSolver.solve = original
 
 
 def baseline(rev: str, participants: int) -> list[float]:

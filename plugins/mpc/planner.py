@@ -216,7 +216,9 @@ class MPCParams(ParamSchema):
         doc="SQP also stops when an accepted step lowers the merit by less than this, "
         "relative to 1 + |merit|.",
     )
-    qp_eps: float = param(1e-6, gt=0.0, doc="OSQP's absolute and relative tolerance.")
+    qp_eps: float = param(
+        1e-6, gt=0.0, doc="OSQP's absolute and relative tolerance; DAQP's primal tolerance."
+    )
     qp_max_iter: int = param(4000, ge=10, doc="OSQP's iteration limit per QP.")
     sqp_damping: float = param(
         1e-3, ge=0.0, doc="Initial proximal weight on control steps (adapted, Levenberg-Marquardt)."

@@ -138,7 +138,7 @@ class QPSolver:
     via_qpsolvers : bool
         Route ``"osqp"`` through qpsolvers as well (for cross-checks).
     eps : float
-        Absolute and relative tolerance of the QP solver.
+        OSQP's absolute and relative tolerance; DAQP's primal (feasibility) tolerance.
     max_iter : int
         OSQP's iteration limit.
     second_solver : str or None
@@ -224,7 +224,7 @@ class QPSolver:
         up = np.minimum(up, _DAQP_INF)
         sense = np.where(lo == up, _DAQP_EQUALITY, 0).astype(np.int32)
         start = time.perf_counter()
-        x, _, flag, info = daqp.solve(H, q, A, up, lo, sense)
+        x, _, flag, info = daqp.solve(H, q, A, up, lo, sense, primal_tol=self.eps)
         self.solve_time += time.perf_counter() - start
         if flag == 1:
             return QPResult("solved", np.array(x), np.array(info["lam"]), info["iterations"])
