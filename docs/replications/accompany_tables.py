@@ -8,7 +8,10 @@ Prints, per condition of the run's ``episodes.csv`` (one walk per participant an
 a markdown table: walks with a human contact, contacts per walk, % of time with the distance
 error in the band (``dist_err_pct_band``), mean and smallest minimum human-robot distance,
 yield steps and brakes per walk (MPC preset ``safe``; mean and SD), recovery plans (fraction
-of steps) and QP retries per walk. With two condition names, also the paired t-test of the
+of steps) and QP retries per walk; and, where the run has the columns, position RMSE
+overall and at turns (eq. 7), prediction error overall and at turns (eq. 8), the mean speed
+difference (eq. 10b) and the share of MPC steps on the brake fallback. With two condition
+names, also the paired t-test of the
 minimum distance ``SECOND - FIRST`` over participants (scipy).
 """
 
@@ -45,7 +48,20 @@ def condition_table(table: pd.DataFrame) -> pd.DataFrame:
             "recovery plans (fraction of steps)": f"{g.planner_recovery_fraction.mean():.3f}",
             "QP retries per walk": f"{g.planner_qp_retries_count.mean():.2f}",
         }
+        for column, name, fmt in _EXTRA_ROWS:
+            if column in g:
+                rows[cond][name] = fmt.format(g[column].mean())
     return pd.DataFrame(rows)
+
+
+_EXTRA_ROWS = (  # (column, row name, format of the mean)
+    ("est_pos_rmse", "position RMSE (m)", "{:.3f}"),
+    ("est_pos_rmse_turning", "position RMSE at turns (m)", "{:.3f}"),
+    ("pred_error_mean", "prediction error, mean (m)", "{:.3f}"),
+    ("pred_error_turning", "prediction error at turns (m)", "{:.3f}"),
+    ("speed_diff_mean", "mean speed difference (m/s)", "{:.3f}"),
+    ("planner_fallback_fraction", "MPC steps on the brake fallback (fraction)", "{:.3f}"),
+)
 
 
 def paired_min_distance(table: pd.DataFrame, first: str, second: str) -> str:
