@@ -28,6 +28,7 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import wait
+from types import ModuleType
 from typing import Any
 
 from .registry import PluginConfig, Plugins
@@ -104,6 +105,7 @@ def execute(
                 yield spec, run_session(spec, plugins)
     else:
         pool = _Pool(plugin_config, tuple(plugins.plugin_names()), workers, config)
+        pool.preload = _preload(sessions, plugins)
         with contextlib.closing(pool.run(sessions)) as results:
             yield from results
 
@@ -196,9 +198,6 @@ class _Pool:
         config: ExecutorConfig,
     ) -> None:
         self.ctx = multiprocessing.get_context(_start_method(config))
-        if self.ctx.get_start_method() == "forkserver":
-            # Loaded once in the fork server, not in every worker (never __main__).
-            self.ctx.set_forkserver_preload(["hristudy.core.session", "hristudy.core.registry"])
         self.plugin_config = plugin_config
         self.expected = expected
         self.size = workers
@@ -206,11 +205,16 @@ class _Pool:
         # Only this process holds the writing end: the workers see the reading end close
         # when it is gone, however it ended (a fork server would keep them alive otherwise).
         self.lifeline, self._lifeline_w = self.ctx.Pipe(duplex=False)
+        self.preload = list(_PRELOAD)
 
     def _spawn(self) -> _Worker:
         return _Worker(self.ctx, self.plugin_config, self.expected, self.lifeline)
 
     def run(self, sessions: Sequence[SessionSpec]) -> Iterator[tuple[SessionSpec, SessionResult]]:
+        if self.ctx.get_start_method() == "forkserver":
+            # Imported once in the fork server, not in every worker (never __main__); takes
+            # effect when this process starts its fork server, i.e. on its first pool.
+            self.ctx.set_forkserver_preload(self.preload)
         queue = deque(sessions)
         pool = [self._spawn() for _ in range(min(self.size, len(sessions)))]
         failed_starts = 0
@@ -272,6 +276,46 @@ class _Pool:
             return None
         running = [w.started + self.timeout for w in pool if w.spec is not None]
         return max(0.0, min(running) - time.monotonic()) + 0.01 if running else None
+
+
+# What every fork server imports: the session code (and with it numpy, pydantic, ...).
+_PRELOAD = ("hristudy.core.session", "hristudy.core.registry")
+
+
+def session_components(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[type]:
+    """The component and metric classes ``sessions`` use, each once, in order."""
+    registry = plugins.registry
+    found: dict[type, None] = {}
+    for spec in sessions:
+        choices = [("simulator", spec.world), *spec.condition.components.items()]
+        choices += [("metric", metric) for metric in spec.metrics]
+        for kind, choice in choices:
+            found[registry.get(kind, choice.name)] = None
+    return list(found)
+
+
+def _preload(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[str]:
+    """Modules for the fork server to import once, so that no worker imports them again.
+
+    The libraries the sessions' components hold (:meth:`Plugins.libraries`) that this
+    process has loaded (a lazy library not yet used here stays lazy: it may never be
+    needed), then hristudy's session code, then the plugin modules. The libraries come
+    first: a plugin module imported before them would hold them as lazy modules, and every
+    worker would import them again at first use. Only modules this process imported are
+    named, so each imports in the fork server too (a failing one would end it).
+    """
+    libraries = [
+        name
+        for name in plugins.libraries(session_components(sessions, plugins))
+        if name in sys.modules and type(sys.modules[name]).__name__ != "_LazyModule"
+    ]
+    modules = [
+        name
+        for plugin in plugins.pm.get_plugins()
+        if issubclass(type(plugin), ModuleType)
+        and sys.modules.get(name := plugin.__name__) is plugin
+    ]
+    return list(dict.fromkeys([*libraries, *_PRELOAD, *modules]))
 
 
 @contextlib.contextmanager

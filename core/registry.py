@@ -289,18 +289,67 @@ class Plugins:
         names = tuple(self._plugin_distributions())
         return dict(_cached(("versions", names), lambda: _versions(names)))
 
-    def dependencies(self) -> dict[str, str]:
-        """Distribution name -> version of every installed library the plugins' packages
-        require (recursively, extras included when installed), for the manifest."""
+    def dependencies(self, components: Iterable[type] = ()) -> dict[str, str]:
+        """Distribution name -> version of the libraries a run depends on, for the manifest.
+
+        These are the packages that contributed a plugin (hristudy included), what they
+        require unconditionally (not their extras), and the installed libraries that the
+        modules of ``components`` (component or metric classes) import, at module level or
+        with :func:`lazy_import`, e.g. ``pymunk`` for the field world. Only these
+        distributions' metadata is read, never every installed one.
+        """
         names = tuple(self._plugin_distributions())
-        return dict(_cached(("requires", names), lambda: _requirements(names)))
+        libraries = tuple(
+            dict.fromkeys(
+                dist
+                for module in self.libraries(components)
+                for dist in _owners(module.split(".")[0])
+            )
+        )
+        key = ("requires", names, libraries)
+        return dict(_cached(key, lambda: _requirements(names, libraries)))
+
+    def libraries(self, components: Iterable[type]) -> list[str]:
+        """Names of the modules outside the standard library and hristudy that the modules
+        of ``components`` (and of their bases, and of the plugin package that registered
+        them) hold at module level: ``import x`` and :func:`lazy_import` alike, a library
+        not installed excluded. Found without importing anything (a lazy library stays
+        lazy)."""
+        modules: dict[str, None] = {}
+        for cls in components:
+            for klass in cls.__mro__:
+                modules[klass.__module__] = None
+            modules.update(dict.fromkeys(self._package_modules(cls)))
+        found: dict[str, None] = {}
+        for name in modules:
+            module = sys.modules.get(name)
+            for value in vars(module).values() if module is not None else ():
+                if not issubclass(type(value), ModuleType):  # type(): no attribute access
+                    continue
+                held = object.__getattribute__(value, "__dict__").get("__name__")
+                if isinstance(held, str) and _is_library(held):
+                    found[held] = None
+        return list(found)
+
+    def _package_modules(self, cls: type) -> list[str]:
+        """The loaded modules of the plugin package that registered ``cls`` (a plugin that
+        is a package, e.g. ``hristudy.plugins.mpc``, keeps its libraries in submodules)."""
+        kind = "metric" if issubclass(cls, Metric) else getattr(cls, "kind", None)
+        name = getattr(cls, "name", None)
+        try:
+            plugin = self.pm.get_plugin(self.registry.origin(kind, name))
+        except KeyError:
+            return []
+        if not isinstance(plugin, ModuleType) or not hasattr(plugin, "__path__"):
+            return []
+        root = plugin.__name__
+        return [m for m in list(sys.modules) if m == root or m.startswith(f"{root}.")]
 
     def _plugin_distributions(self) -> list[str]:
-        owners = _cached(("owners",), metadata.packages_distributions)
         found: list[str] = []
         for plugin in self.pm.get_plugins():
             module = getattr(plugin, "__name__", type(plugin).__module__)
-            for dist in owners.get(module.split(".")[0], []):
+            for dist in _owners(module.split(".")[0]):
                 if dist not in found:
                     found.append(dist)
         return found
@@ -312,9 +361,9 @@ _INSTALLED: dict[tuple, Any] = {}
 def _cached(key: tuple, compute: Callable[[], Any]) -> Any:
     """``compute()`` once per ``key``, process and import path (``sys.path``).
 
-    What is installed is read from every distribution's metadata files (a quarter of a
-    second and more); within one process it answers the same for the same import path, so
-    a run's manifest and the runs after it in the same process reuse the answer.
+    What is installed is read from distributions' metadata files (about a millisecond
+    each); within one process it answers the same for the same import path, so a run's
+    manifest and the runs after it in the same process reuse the answer.
     """
     full = (tuple(sys.path), *key)
     if full not in _INSTALLED:
@@ -322,10 +371,41 @@ def _cached(key: tuple, compute: Callable[[], Any]) -> Any:
     return _INSTALLED[full]
 
 
-def _requirements(names: Iterable[str]) -> dict[str, str]:
-    """Name -> version of the distributions ``names`` and everything they require."""
+def _is_library(module: str) -> bool:
+    top = module.split(".")[0]
+    return top not in sys.stdlib_module_names and top not in ("hristudy", "builtins", "__main__")
+
+
+def _owners(top: str) -> list[str]:
+    """Names of the distributions that provide the top-level import name ``top``.
+
+    Looked up by name first (a distribution is mostly named as its import name, and its
+    ``top_level.txt``, when it has one, must list it): only that distribution's metadata
+    is read. Otherwise the map of every installed distribution's top-level names
+    (:func:`importlib.metadata.packages_distributions`, a quarter of a second), once.
+    """
+    return list(_cached(("owner", top), lambda: _owners_uncached(top)))
+
+
+def _owners_uncached(top: str) -> list[str]:
+    try:
+        dist = metadata.distribution(top)
+    except (metadata.PackageNotFoundError, ValueError):
+        dist = None
+    if dist is not None:
+        listed = dist.read_text("top_level.txt")
+        if listed is None or top in listed.split():
+            return [dist.metadata["Name"]]
+    return list(_cached(("owners",), metadata.packages_distributions).get(top, []))
+
+
+def _requirements(names: Iterable[str], libraries: Iterable[str] = ()) -> dict[str, str]:
+    """Name -> version of the distributions ``names``, what they require unconditionally
+    (a requirement with an ``extra`` marker is an extra's; one not installed is left out),
+    and the distributions ``libraries``."""
     seen: dict[str, str] = {}
-    todo = list(names)
+    todo = [*libraries, *names]
+    direct = set(names)
     while todo:
         name = todo.pop()
         key = _normalise(name)
@@ -336,9 +416,12 @@ def _requirements(names: Iterable[str]) -> dict[str, str]:
         except metadata.PackageNotFoundError:
             continue
         seen[key] = dist.version
+        if name not in direct:
+            continue
         for requirement in dist.requires or ():
+            marker = requirement.partition(";")[2]
             dep = _requirement_name(requirement)
-            if dep and _normalise(dep) not in seen:
+            if dep and "extra" not in marker and _normalise(dep) not in seen:
                 todo.append(dep)
     return dict(sorted(seen.items()))
 

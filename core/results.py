@@ -16,6 +16,7 @@ renamed into ``sessions/`` only when complete, so a killed run leaves no half-wr
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import platform
@@ -23,6 +24,8 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import zipfile
+import zlib
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict
 from datetime import UTC, datetime
@@ -34,6 +37,7 @@ import pandas as pd
 
 from . import __version__
 from .columns import BASE_COLUMNS
+from .executor import session_components
 from .session import SessionResult
 from .spec import SessionSpec
 from .study.resolve import StudyPlan
@@ -59,6 +63,38 @@ def write_atomic(path: Path, data: str | bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+# Zip entry time of every stored array: the same session gives the same bytes on any day.
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+# An array is deflated when a sample of it shrinks below this fraction: positions and
+# velocities (float64 noise) barely shrink and would cost most of the compression time.
+_DEFLATE_BELOW = 0.9
+_SAMPLE = 8192
+
+
+def save_arrays(path: Path, arrays: Mapping[str, Any]) -> None:
+    """Store named arrays as an ``.npz`` file that :func:`numpy.load` reads.
+
+    Like :func:`numpy.savez_compressed` (one ``NAME.npy`` entry per array, in order), but
+    deflated at level 1 and only the arrays that compress (judged on a sample of their
+    first bytes); the others are stored as they are. That is about a fifth of
+    ``savez_compressed``'s time for files about a tenth larger (a study's walks: 640 instead
+    of 590 kB per trial).
+    """
+    with zipfile.ZipFile(path, "w", allowZip64=True) as archive:
+        for name, value in arrays.items():
+            buffer = io.BytesIO()
+            np.lib.format.write_array(buffer, np.asanyarray(value), allow_pickle=True)
+            data = buffer.getbuffer()
+            sample = bytes(data[:_SAMPLE])
+            deflate = len(zlib.compress(sample, 1)) < _DEFLATE_BELOW * len(sample)
+            archive.writestr(
+                zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_TIME),
+                data,
+                compress_type=zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED,
+                compresslevel=1 if deflate else None,
+            )
 
 
 class RunFolderError(ValueError):
@@ -148,9 +184,9 @@ class RunFolder:
         try:
             tmp.chmod(0o777 & ~_UMASK)
             for trial, arrays in enumerate(result.series):
-                np.savez_compressed(tmp / f"trial-{trial}.npz", **arrays)
+                save_arrays(tmp / f"trial-{trial}.npz", arrays)
             for kind, arrays in result.exports.items():
-                np.savez_compressed(tmp / f"{kind}.npz", **arrays)
+                save_arrays(tmp / f"{kind}.npz", arrays)
             meta = {
                 "key": result.key,
                 "participant": spec.participant,
@@ -404,8 +440,9 @@ def manifest(
         "hristudy": __version__,
         "plugins": plan.plugins.plugin_names(),
         "distributions": plan.plugins.distributions(),
-        # every installed library the plugins' packages depend on, hristudy's own included
-        "libraries": plan.plugins.dependencies(),
+        # the plugins' packages, what they require, and the libraries the study's
+        # components import (registry.Plugins.dependencies)
+        "libraries": plan.plugins.dependencies(session_components(plan.sessions, plan.plugins)),
         "hristudy_commit": _source_commit(),
         "study_repo": _git(study_folder, "rev-parse", "--show-toplevel") if study_folder else None,
         "study_commit": _git(study_folder, "rev-parse", "HEAD") if study_folder else None,

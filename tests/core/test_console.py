@@ -97,8 +97,10 @@ def test_manifest_says_what_the_commits_and_versions_are(toy_text, write_study, 
     run = tmp_path / "run"
     assert _run(write_study(toy_text), run, "--participants", "1") == 0
     manifest = json.loads((run / "manifest.json").read_text())
+    # the plugin packages, what they require and what the toy components import
     assert manifest["libraries"] == load_plugins().dependencies()
     assert {"scipy", "numpy", "pluggy", "hristudy-toy"} <= set(manifest["libraries"])
+    assert "pytest" not in manifest["libraries"]  # a dev tool, not a library of the run
     # hristudy runs from its checkout here (an editable install): its own commit
     assert manifest["hristudy_commit"] and len(manifest["hristudy_commit"].split("+")[0]) == 40
     # the study file is in a temporary folder, in no repository

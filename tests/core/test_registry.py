@@ -199,3 +199,52 @@ def test_dependencies_are_the_plugin_packages_requirements():
     # hristudy's own requirements, and the toy plugin's (numpy), with installed versions
     for name in ("hristudy", "hristudy-toy", "numpy", "scipy", "pandas", "pluggy"):
         assert name in deps, name
+
+
+def test_versions_are_read_without_scanning_every_distribution(monkeypatch):
+    """The plugin packages and the libraries are looked up by name: the map of every
+    installed distribution's modules (a quarter of a second) is not built."""
+    from importlib import metadata
+
+    from hristudy.core import registry as reg
+
+    def scan_all():
+        raise AssertionError("read the metadata of every installed distribution")
+
+    monkeypatch.setattr(reg, "_INSTALLED", {})
+    monkeypatch.setattr(metadata, "packages_distributions", scan_all)
+    plugins = load_plugins()
+    assert set(plugins.distributions()) == {"hristudy", "hristudy-toy"}
+    deps = plugins.dependencies()
+    # the plugin packages and what they require unconditionally, with installed versions
+    for name in ("hristudy", "hristudy-toy", "numpy", "scipy", "pandas", "pluggy"):
+        assert deps[name] == metadata.version(name), name
+    # not the tools of the dev extra, nor what the requirements require in turn
+    assert not {"pytest", "ruff", "matplotlib", "pydantic-core"} & set(deps)
+
+
+def test_libraries_of_components_lazy_ones_included_and_left_lazy(monkeypatch):
+    from hristudy_toy.plugin import Follow
+
+    from hristudy.core.registry import lazy_import
+
+    module = types.ModuleType("uses_libs")
+    module.lib = lazy_import("tomllib", install="x")  # standard library: not a library
+    module.np = __import__("numpy")
+    monkeypatch.delitem(sys.modules, "pymunk", raising=False)
+    module.pymunk = lazy_import("pymunk", install="hristudy[field]")
+    module.gone = lazy_import("no_such_lib_xyz", install="hristudy[x]")
+
+    class UsesLibs(Follow):
+        name = "uses-libs"
+
+    UsesLibs.__module__ = "uses_libs"
+    module.UsesLibs = UsesLibs
+    module.hristudy_register_components = hookimpl(lambda registry: registry.add(UsesLibs))
+    monkeypatch.setitem(sys.modules, "uses_libs", module)
+    plugins = load_plugins(extra=["uses_libs"])
+    assert plugins.libraries([UsesLibs]) == ["numpy", "pymunk"]
+    assert type(sys.modules["pymunk"]).__name__ == "_LazyModule"  # found, not imported
+    deps = plugins.dependencies([UsesLibs])
+    assert {"pymunk", "numpy", "hristudy-toy"} <= set(deps)
+    assert type(sys.modules["pymunk"]).__name__ == "_LazyModule"

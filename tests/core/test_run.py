@@ -124,6 +124,7 @@ def test_interrupted_run_resumes_to_the_same_table(toy_text, write_study, tmp_pa
     assert _run(study, cut, "--resume", "--workers", "2") == 0
     assert f"{16 - len(stamps)} run" in (cut / "summary.txt").read_text()
     assert _csv(cut) == _csv(tmp_path / "whole")
+    assert _series(cut) == _series(tmp_path / "whole")
     for name, stamp in stamps.items():  # finished sessions were kept, not redone
         assert (cut / "sessions" / name / "session.json").stat().st_mtime_ns == stamp
 
@@ -134,6 +135,14 @@ def test_identical_results_sequential_pooled_and_dask(toy_text, write_study, tmp
     assert _run(study, tmp_path / "w2", "--workers", "2") == 0
     assert _run(study, tmp_path / "dask", "--executor", "dask", "--workers", "2") == 0
     assert _csv(tmp_path / "w1") == _csv(tmp_path / "w2") == _csv(tmp_path / "dask")
+    # the stored series too, byte for byte (whichever process ran the session)
+    assert _series(tmp_path / "w1") == _series(tmp_path / "w2") == _series(tmp_path / "dask")
+
+
+def _series(run):
+    files = sorted((run / "sessions").glob("*/*.npz"))
+    assert files
+    return {str(f.relative_to(run)): f.read_bytes() for f in files}
 
 
 def test_reduced_size_overrides(toy_text, write_study, tmp_path):
