@@ -220,11 +220,7 @@ class _Pool:
         failed_starts = 0
         try:
             while queue or any(w.spec is not None for w in pool):
-                for w in pool:
-                    while w.ready and len(w.specs) <= _AHEAD and queue:
-                        if not w.assign(queue[0]):
-                            break
-                        queue.popleft()
+                _feed(pool, queue)
                 ready = set(
                     wait(
                         [w.conn for w in pool] + [w.process.sentinel for w in pool],
@@ -238,7 +234,9 @@ class _Pool:
                         if tag == "ready":
                             w.ready, failed_starts = True, 0
                         elif tag == "done":
-                            yield w.finished(), body
+                            spec = w.finished()
+                            _feed(pool, queue)  # the next session, before storing this one
+                            yield spec, body
                         else:
                             raise WorkerError(body)
                         continue
@@ -316,6 +314,19 @@ def _preload(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[str]:
         and sys.modules.get(name := plugin.__name__) is plugin
     ]
     return list(dict.fromkeys([*libraries, *_PRELOAD, *modules]))
+
+
+def _feed(pool: list[_Worker | None], queue: deque[SessionSpec]) -> None:
+    """Send queued sessions to the workers that are ready: one to each idle worker, and
+    one ahead of the running one while more sessions wait than there are workers (at the
+    end of the queue a session sent ahead could wait behind a long one while another
+    worker is idle)."""
+    for w in pool:
+        while w is not None and w.ready and queue:
+            ahead = _AHEAD if len(queue) > len(pool) else 0
+            if len(w.specs) > ahead or not w.assign(queue[0]):
+                break
+            queue.popleft()
 
 
 @contextlib.contextmanager

@@ -388,14 +388,11 @@ def _owners(top: str) -> list[str]:
 
 
 def _owners_uncached(top: str) -> list[str]:
-    try:
-        dist = metadata.distribution(top)
-    except (metadata.PackageNotFoundError, ValueError):
-        dist = None
+    dist = _distribution(top)
     if dist is not None:
         listed = dist.read_text("top_level.txt")
         if listed is None or top in listed.split():
-            return [dist.metadata["Name"]]
+            return [_metadata(top)["Name"]]
     return list(_cached(("owners",), metadata.packages_distributions).get(top, []))
 
 
@@ -411,14 +408,13 @@ def _requirements(names: Iterable[str], libraries: Iterable[str] = ()) -> dict[s
         key = _normalise(name)
         if key in seen:
             continue
-        try:
-            dist = metadata.distribution(name)
-        except metadata.PackageNotFoundError:
+        meta = _metadata(name)
+        if meta is None:
             continue
-        seen[key] = dist.version
+        seen[key] = meta["Version"]
         if name not in direct:
             continue
-        for requirement in dist.requires or ():
+        for requirement in meta.get_all("Requires-Dist") or ():
             marker = requirement.partition(";")[2]
             dep = _requirement_name(requirement)
             if dep and "extra" not in marker and _normalise(dep) not in seen:
@@ -441,11 +437,28 @@ def _requirement_name(requirement: str) -> str:
 def _versions(names: Iterable[str]) -> dict[str, str]:
     found = {}
     for dist in names:
-        try:
-            found[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            continue
+        meta = _metadata(dist)
+        if meta is not None:
+            found[dist] = meta["Version"]
     return dict(sorted(found.items()))
+
+
+def _distribution(name: str) -> metadata.Distribution | None:
+    """The installed distribution ``name`` (found by name: no other is read), or None."""
+    try:
+        return metadata.distribution(name)
+    except (metadata.PackageNotFoundError, ValueError):
+        return None
+
+
+def _metadata(name: str) -> Any:
+    """The parsed metadata of distribution ``name`` (once per process), or None."""
+
+    def parse() -> Any:
+        dist = _distribution(name)
+        return None if dist is None else dist.metadata
+
+    return _cached(("metadata", _normalise(name)), parse)
 
 
 class _PluginManager(pluggy.PluginManager):
