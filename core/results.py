@@ -321,7 +321,8 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
     failures = []
     metric_names: set[str] = set()
     for spec in plan.sessions:
-        meta = run.read_session(spec.key)
+        key = spec.key  # a hash of the whole specification: computed once
+        meta = run.read_session(key)
         if meta is None or meta["error"] is not None:
             failures.append(
                 {
@@ -342,7 +343,7 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
                 "trial": trial,
                 "excluded": "",
                 "excluded_from": "",
-                "series_file": f"sessions/{spec.key}/trial-{trial}.npz",
+                "series_file": f"sessions/{key}/trial-{trial}.npz",
             }
             row |= {f: spec.condition.levels.get(f, "") for f in plan.factors}
             row |= values
@@ -434,6 +435,7 @@ def manifest(
     import importlib.metadata
 
     study_folder = plan.source.resolve().parent if plan.source else None
+    libraries = plan.plugins.dependencies(session_components(plan.sessions, plan.plugins))
     return {
         "study": plan.name,
         "seed": plan.file.study.seed,
@@ -442,13 +444,13 @@ def manifest(
         "distributions": plan.plugins.distributions(),
         # the plugins' packages, what they require, and the libraries the study's
         # components import (registry.Plugins.dependencies)
-        "libraries": plan.plugins.dependencies(session_components(plan.sessions, plan.plugins)),
+        "libraries": libraries,
         "hristudy_commit": _source_commit(),
         "study_repo": _git(study_folder, "rev-parse", "--show-toplevel") if study_folder else None,
         "study_commit": _git(study_folder, "rev-parse", "HEAD") if study_folder else None,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        "numpy": importlib.metadata.version("numpy"),
+        "numpy": libraries.get("numpy") or importlib.metadata.version("numpy"),
         "executor": executor,
         "command": list(argv),
         "started": started.isoformat(),
