@@ -47,16 +47,36 @@ _POS = slice(0, 3, 2)  # x, y in LABELS order
 _TIME_TOL = 1e-9
 
 
-def _state_index(estimate: Estimate) -> np.ndarray:
-    """Indices that reorder the estimate's state to ``(x, vx, y, vy)``."""
+_INDEX_CACHE: dict[tuple[str, ...], np.ndarray | None] = {}
+
+
+def _state_index(estimate: Estimate) -> np.ndarray | None:
+    """Indices that reorder the estimate's state to ``(x, vx, y, vy)``; None if it is in order."""
     labels = estimate.labels or LABELS
     try:
-        return np.array([labels.index(name) for name in LABELS])
+        return _INDEX_CACHE[labels]
+    except (KeyError, TypeError):
+        pass
+    try:
+        idx = np.array([labels.index(name) for name in LABELS])
     except ValueError:
         raise ValueError(
             f"estimate labels {labels!r} lack one of {LABELS!r}; the predictors need a "
             "position-velocity estimate (estimate:position-velocity2d)"
         ) from None
+    if isinstance(labels, tuple) and len(_INDEX_CACHE) < 64:
+        _INDEX_CACHE[labels] = None if tuple(labels[:4]) == LABELS and len(labels) == 4 else idx
+    return idx
+
+
+def _reorder(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate's mean (4,) and covariance (4, 4) in ``(x, vx, y, vy)`` order."""
+    idx = _state_index(estimate)
+    mean = np.asarray(estimate.mean, dtype=float)
+    cov = np.asarray(estimate.cov, dtype=float)
+    if idx is None:  # already in order: the arrays themselves (never written to)
+        return mean, cov
+    return mean[idx], cov[np.ix_(idx, idx)]
 
 
 def _lead_time(estimate: Estimate, t: float) -> float:
@@ -74,26 +94,32 @@ class _HorizonParams(MotionNoiseParams):
 def _propagate(
     x: np.ndarray,
     P: np.ndarray,
-    F_lead: np.ndarray,
-    Q_lead: np.ndarray,
-    F: np.ndarray,
-    Q: np.ndarray,
+    lead: tuple[np.ndarray, np.ndarray, np.ndarray],
+    step: tuple[np.ndarray, np.ndarray, np.ndarray],
     horizon: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Propagate stacked modes ``x`` (m, 4), ``P`` (m, 4, 4) over the lead then ``horizon`` steps.
 
-    Returns the full states (horizon, m, 4) and covariances (horizon, m, 4, 4).
+    ``lead`` and ``step`` are ``(F, F^T, Q)``, each (m, 4, 4). Returns the positions
+    (horizon, m, 2) and their covariances (horizon, m, 2, 2).
     """
-    Ft, Ft_lead = F.transpose(0, 2, 1), F_lead.transpose(0, 2, 1)
+    F_lead, Ft_lead, Q_lead = lead
+    F, Ft, Q = step
     x = (F_lead @ x[:, :, None])[:, :, 0]
     P = F_lead @ P @ Ft_lead + Q_lead
-    xs = np.empty((horizon, *x.shape))
-    Ps = np.empty((horizon, *P.shape))
+    pos = np.empty((horizon, len(x), 2))
+    Ps = np.empty((horizon, len(x), 2, 2))
     for k in range(horizon):
         x = (F @ x[:, :, None])[:, :, 0]
         P = F @ P @ Ft + Q
-        xs[k], Ps[k] = x, P
-    return xs, Ps
+        pos[k], Ps[k] = x[:, _POS], P[:, _POS, _POS]
+    return pos, Ps
+
+
+def _cv_step(dt: float, q_var: float, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (1, 4, 4)."""
+    F = cv_matrix(dt)[None]
+    return F, F.transpose(0, 2, 1), process_noise(dt, q_var, period)[None]
 
 
 class CVPredictor(Predictor):
@@ -113,8 +139,8 @@ class CVPredictor(Predictor):
     def __init__(self, **params: object) -> None:
         super().__init__(**params)
         p = self.params
-        self._F = cv_matrix(p.step)[None]
-        self._Q = process_noise(p.step, p.q_sigma**2, p.period)[None]
+        self._step = _cv_step(p.step, p.q_sigma**2, p.period)
+        self._leads: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Nothing to forget: the predictor is stateless."""
@@ -135,16 +161,15 @@ class CVPredictor(Predictor):
             ``mean`` (horizon, 2) and ``cov`` (horizon, 2, 2).
         """
         p = self.params
-        idx = _state_index(estimate)
-        x = np.asarray(estimate.mean, dtype=float)[idx]
-        P = np.asarray(estimate.cov, dtype=float)[np.ix_(idx, idx)]
+        x, P = _reorder(estimate)
         lead = _lead_time(estimate, t)
-        F_lead = cv_matrix(lead)[None]
-        Q_lead = process_noise(lead, p.q_sigma**2, p.period)[None]
-        xs, Ps = _propagate(x[None], P[None], F_lead, Q_lead, self._F, self._Q, p.horizon)
-        return Prediction(
-            t=float(t), dt=p.step, mean=xs[:, 0, _POS].copy(), cov=Ps[:, 0, _POS, _POS].copy()
-        )
+        lead_step = self._leads.get(lead)
+        if lead_step is None:  # the lead is the same few values all episode: build once
+            if len(self._leads) >= 64:
+                self._leads.clear()
+            lead_step = self._leads[lead] = _cv_step(lead, p.q_sigma**2, p.period)
+        pos, Ps = _propagate(x[None], P[None], lead_step, self._step, p.horizon)
+        return Prediction(t=float(t), dt=p.step, mean=pos[:, 0], cov=Ps[:, 0])
 
 
 class IMMPredictor(Predictor):
@@ -213,8 +238,8 @@ class IMMPredictor(Predictor):
             )
         p = self.params
         mu = np.asarray(estimate.mode_probs, dtype=float)
-        x = np.array(estimate.mode_means, dtype=float)
-        P = np.array(estimate.mode_covs, dtype=float)
+        x = np.asarray(estimate.mode_means, dtype=float)  # read only: propagate() copies
+        P = np.asarray(estimate.mode_covs, dtype=float)
         m = len(mu)
         lead = _lead_time(estimate, t)
         pos = np.empty((p.horizon, m, 2))
@@ -301,14 +326,13 @@ class ARMAPredictor(Predictor):
 
     def observe(self, estimate: Estimate) -> None:
         """Record the estimated position (drops what is older than the window needs)."""
-        idx = _state_index(estimate)
-        mean = np.asarray(estimate.mean, dtype=float)
+        mean = _reorder(estimate)[0]
         t = float(estimate.t)
         if self._history and t <= self._history[-1][0]:
             if t < self._history[-1][0]:
                 return  # out of order: ignore
             self._history.pop()
-        self._history.append((t, float(mean[idx[0]]), float(mean[idx[2]])))
+        self._history.append((t, float(mean[0]), float(mean[2])))
         while self._history and self._history[0][0] < t - self._span:
             self._history.popleft()
 
@@ -341,8 +365,7 @@ class ARMAPredictor(Predictor):
             return self._fallback.predict(estimate, t)
         self.last_method = "arma"
         mean, var = forecast
-        idx = _state_index(estimate)
-        cov_est = np.asarray(estimate.cov, dtype=float)[np.ix_(idx, idx)][_POS, _POS]
+        cov_est = _reorder(estimate)[1][_POS, _POS]
         cov = np.zeros((p.horizon, 2, 2))
         cov[:, 0, 0], cov[:, 1, 1] = var[:, 0], var[:, 1]
         return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov + cov_est)

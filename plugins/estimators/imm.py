@@ -71,6 +71,7 @@ class _IMMBase(Estimator):
         self._mu0 = self.initial_mode_probs()
         self._rate_p0 = float(getattr(p, "rate_p0", 0.0))
         self._R = p.meas_var * np.eye(2)
+        self._R_list = self._R.ravel().tolist()
         self._nominal = self._matrices_for(p.period)
         self._cache_dt, self._cache = -1.0, self._nominal
         self._world: World | None = None
@@ -80,8 +81,8 @@ class _IMMBase(Estimator):
         M = self.model.mode_transition(dt)
         if self.model.linear:
             F, Q = self.model.linear_matrices(dt)
-            return M, F, np.ascontiguousarray(F.transpose(0, 2, 1)), Q
-        return M, None, None, None
+            return M, F, np.ascontiguousarray(F.transpose(0, 2, 1)), Q, M.tolist()
+        return M, None, None, None, M.tolist()
 
     def _matrices(self, dt: float):
         period = self.params.period
@@ -152,16 +153,20 @@ class _IMMBase(Estimator):
         dt = t - self._t
         if dt < 0:
             raise ValueError(f"observation at t={t} is earlier than the previous one ({self._t})")
+        two = self._fast2 and self._m == 2
         if dt > 0:
             self._predict(dt, *self._matrices(dt))
             self._t = t
         if z is not None:
-            self._correct(z)
-        return self._estimate()
+            if two:
+                self._correct2(z)
+            else:
+                self._correct(z)
+        return self._estimate2() if two else self._estimate()
 
-    def _predict(self, dt, M, F, Ft, Q) -> None:
+    def _predict(self, dt, M, F, Ft, Q, M_list) -> None:
         if self._fast2 and self._m == 2 and F is not None:
-            return self._predict2(M, F, Ft, Q)
+            return self._predict2(M_list, F, Ft, Q)
         x, P, mu = self._x, self._P, self._mu
         cbar = mu @ M  # cbar_j = sum_i p_ij mu_i
         wt = (M * mu[:, None]).T  # wt[j, i] = p_ij mu_i
@@ -179,12 +184,12 @@ class _IMMBase(Estimator):
                 x[j], P[j] = self.model.propagate(j, xm[j], Pm[j], dt)
         self._mu = cbar
 
-    def _predict2(self, M, F, Ft, Q) -> None:
+    def _predict2(self, M_list, F, Ft, Q) -> None:
         """Two linear modes: the same cycle with scalar mode arithmetic (several times faster
         than the general array code at this size; equal to it to round-off, tested)."""
         x, P = self._x, self._P
         mu0, mu1 = self._mu.tolist()
-        (m00, m01), (m10, m11) = M.tolist()
+        (m00, m01), (m10, m11) = M_list
         c0 = m00 * mu0 + m10 * mu1
         c1 = m01 * mu0 + m11 * mu1
         w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
@@ -192,9 +197,10 @@ class _IMMBase(Estimator):
         wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
         xm = wt @ x
         # for two modes the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T
-        delta = x[0] - x[1]
+        spread = np.multiply.outer(x[0] - x[1], x[0] - x[1])
         Pm = (wt @ P.reshape(2, -1)).reshape(P.shape)
-        Pm += np.array([w00 * w10, w01 * w11])[:, None, None] * (delta[:, None] * delta)
+        Pm[0] += (w00 * w10) * spread
+        Pm[1] += (w01 * w11) * spread
         self._x = (F @ xm[:, :, None])[:, :, 0]
         self._P = F @ Pm @ Ft + Q
         self._mu = np.array([c0, c1])
@@ -218,6 +224,63 @@ class _IMMBase(Estimator):
         log_l = -0.5 * (q + np.log(det))
         w = self._mu * np.exp(log_l - log_l.max())
         self._mu = w / w.sum()
+
+    def _correct2(self, z) -> None:
+        """:meth:`_correct` for two modes: the same floating-point operations in the same
+        order (bit for bit), the 2 x 2 and per-mode scalar parts in Python floats and only
+        the matrix products in numpy (fewer, larger calls)."""
+        x, P = self._x, self._P
+        z0, z1 = np.asarray(z, dtype=float).tolist()
+        r00, r01, r10, r11 = self._R_list
+        (xa, ya), (xb, yb) = x[:, _POS].tolist()
+        ((a00, a01), (a10, a11)), ((b00, b01), (b10, b11)) = P[:, _POS, _POS].tolist()
+        a00, a01, a10, a11 = a00 + r00, a01 + r01, a10 + r10, a11 + r11  # S = H P H^T + R
+        b00, b01, b10, b11 = b00 + r00, b01 + r01, b10 + r10, b11 + r11
+        det_a = a00 * a11 - a01 * a10
+        det_b = b00 * b11 - b01 * b10
+        Si = np.array(
+            [
+                [[a11 / det_a, -a01 / det_a], [-a10 / det_a, a00 / det_a]],
+                [[b11 / det_b, -b01 / det_b], [-b10 / det_b, b00 / det_b]],
+            ]
+        )
+        y = np.array([[[z0 - xa], [z1 - ya]], [[z0 - xb], [z1 - yb]]])  # innovations
+        PHt = P[:, :, _POS]
+        K = PHt @ Si
+        self._x = x + (K @ y)[:, :, 0]
+        P = P - K @ PHt.transpose(0, 2, 1)
+        self._P = 0.5 * (P + P.transpose(0, 2, 1))
+        qa, qb = (y.transpose(0, 2, 1) @ Si @ y).ravel().tolist()
+        la, lb = np.log(np.array([det_a, det_b])).tolist()
+        la, lb = -0.5 * (qa + la), -0.5 * (qb + lb)
+        top = max(la, lb) if la == la and lb == lb else math.nan
+        ea, eb = np.exp(np.array([la - top, lb - top])).tolist()
+        mu0, mu1 = self._mu.tolist()
+        wa, wb = mu0 * ea, mu1 * eb
+        total = wa + wb
+        self._mu = np.array([wa / total, wb / total])
+
+    def _estimate2(self) -> Estimate:
+        """:meth:`_estimate` for two modes, bit for bit (``einsum`` as two products)."""
+        x, P, mu = self._x, self._P, self._mu
+        mean = mu @ x
+        d = x - mean
+        mu0, mu1 = mu.tolist()
+        cov = mu0 * P[0]
+        cov += mu1 * P[1]
+        cov += 0.0  # einsum's zero start: -0.0 + -0.0 is +0.0 there
+        cov += (d.T * mu) @ d
+        return Estimate(
+            t=self._t,
+            mean=mean,
+            cov=cov,
+            labels=self.model.labels,
+            mode_probs=mu.copy(),
+            mode_names=self.mode_names,
+            mode_means=x.copy(),
+            mode_covs=P.copy(),
+            model=self.model,
+        )
 
     def _estimate(self) -> Estimate:
         x, P, mu = self._x, self._P, self._mu

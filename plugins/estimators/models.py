@@ -42,6 +42,7 @@ __all__ = [
 
 LABELS: tuple[str, ...] = ("x", "vx", "y", "vy")
 LABELS_RATE: tuple[str, ...] = ("x", "vx", "y", "vy", "w")
+_STEP_CACHE = 256  # entries of MotionModel's per-(mode, dt) matrix cache
 
 
 def cv_matrix(dt: float) -> np.ndarray:
@@ -262,6 +263,9 @@ class MotionModel:
     transition: tuple[tuple[float, ...], ...] = ((1.0,),)
     unscented: tuple[float, float, float] = (1e-3, 2.0, 0.0)
     _pi: np.ndarray = field(init=False, repr=False, compare=False)
+    # per-(mode, dt) F, F^T and Q: the same arrays every call (a pure function of dt), built
+    # once instead of per step; bounded (lead times vary), not pickled
+    _steps: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         pi = np.array(self.transition, dtype=float)
@@ -273,6 +277,32 @@ class MotionModel:
         if any(not mode.linear for mode in self.modes) and len(self.labels) != 5:
             raise ValueError("a 'ct-rate' mode needs the five-state layout (x, vx, y, vy, w)")
         object.__setattr__(self, "_pi", pi)
+        object.__setattr__(self, "_steps", {})
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_steps"] = {}
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        object.__setattr__(self, "__dict__", {**state, "_steps": {}})
+
+    def _step(self, j: int, dt: float) -> tuple:
+        """Mode ``j``'s ``(F, F^T, Q)`` for ``dt`` (``F`` None for a nonlinear mode), cached."""
+        key = (j, dt)
+        out = self._steps.get(key)
+        if out is None:
+            mode = self.modes[j]
+            Q = mode.noise(dt, self.period, self.dim)
+            F = mode.matrix(dt, self.dim) if mode.linear else None
+            for a in (F, Q):
+                if a is not None:
+                    a.flags.writeable = False  # shared by every caller
+            out = (F, None if F is None else F.T, Q)
+            if len(self._steps) >= _STEP_CACHE:
+                self._steps.clear()
+            self._steps[key] = out
+        return out
 
     @property
     def dim(self) -> int:
@@ -303,11 +333,9 @@ class MotionModel:
         self, j: int, x: np.ndarray, P: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """Predict mode ``j``'s mean ``x`` (d,) and covariance ``P`` (d, d) by ``dt`` seconds."""
-        mode = self.modes[j]
-        Q = mode.noise(dt, self.period, self.dim)
-        if mode.linear:
-            F = mode.matrix(dt, self.dim)
-            return F @ x, F @ P @ F.T + Q
+        F, Ft, Q = self._step(j, dt)
+        if F is not None:
+            return F @ x, F @ P @ Ft + Q
         return unscented_propagate(
             x, P, _ct_rate_step, dt, Q, sigma_weights(self.dim, *self.unscented)
         )
