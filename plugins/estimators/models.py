@@ -263,9 +263,6 @@ class MotionModel:
     transition: tuple[tuple[float, ...], ...] = ((1.0,),)
     unscented: tuple[float, float, float] = (1e-3, 2.0, 0.0)
     _pi: np.ndarray = field(init=False, repr=False, compare=False)
-    # per-(mode, dt) F, F^T and Q: the same arrays every call (a pure function of dt), built
-    # once instead of per step; bounded (lead times vary), not pickled
-    _steps: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         pi = np.array(self.transition, dtype=float)
@@ -277,6 +274,8 @@ class MotionModel:
         if any(not mode.linear for mode in self.modes) and len(self.labels) != 5:
             raise ValueError("a 'ct-rate' mode needs the five-state layout (x, vx, y, vy, w)")
         object.__setattr__(self, "_pi", pi)
+        # per-(mode, dt) F, F^T and Q (a pure function of dt) built once instead of per step;
+        # bounded (lead times vary), not pickled, and not a field (not part of the value)
         object.__setattr__(self, "_steps", {})
 
     def __getstate__(self) -> dict:
