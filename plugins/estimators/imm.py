@@ -97,6 +97,11 @@ class _IMMBase(Estimator):
         self._mu = self._mu0.copy()
         self._x = np.zeros((self._m, self._d))
         self._P = np.broadcast_to(self._p0_matrix(), (self._m, self._d, self._d)).copy()
+        # two-mode path: the corrected (x, P) of both modes side by side in one (2, d + d*d)
+        # buffer, so that mixing is one matrix product (bit for bit the two separate ones);
+        # _in_xp says that _x and _P hold the buffer's values
+        self._xp = np.empty((self._m, self._d * (self._d + 1)))
+        self._in_xp = False
 
     def _p0_matrix(self) -> np.ndarray:
         P0 = self.params.p0 * np.eye(self._d)
@@ -146,6 +151,7 @@ class _IMMBase(Estimator):
                     model=self.model,
                 )
             self._t = t
+            self._in_xp = False
             self._x[:] = 0.0
             self._x[:, 0] = z[0]
             self._x[:, 2] = z[1]
@@ -167,6 +173,7 @@ class _IMMBase(Estimator):
     def _predict(self, dt, M, F, Ft, Q, M_list) -> None:
         if self._fast2 and self._m == 2 and F is not None:
             return self._predict2(M_list, F, Ft, Q)
+        self._in_xp = False
         x, P, mu = self._x, self._P, self._mu
         cbar = mu @ M  # cbar_j = sum_i p_ij mu_i
         wt = (M * mu[:, None]).T  # wt[j, i] = p_ij mu_i
@@ -195,17 +202,22 @@ class _IMMBase(Estimator):
         w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
         w01, w11 = (m01 * mu0 / c1, m11 * mu1 / c1) if c1 > 0.0 else (0.0, 1.0)
         wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
-        xm = wt @ x
+        if self._in_xp:  # both in the buffer: one product
+            mixed = wt @ self._xp
+            xm, Pm = mixed[:, : self._d], mixed[:, self._d :].reshape(P.shape)
+        else:
+            xm = wt @ x
+            Pm = (wt @ P.reshape(2, -1)).reshape(P.shape)
         # for two modes the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T
-        spread = np.multiply.outer(x[0] - x[1], x[0] - x[1])
-        Pm = (wt @ P.reshape(2, -1)).reshape(P.shape)
-        Pm[0] += (w00 * w10) * spread
-        Pm[1] += (w01 * w11) * spread
+        delta = x[0] - x[1]
+        Pm += np.array([w00 * w10, w01 * w11]).reshape(2, 1, 1) * (delta[:, None] * delta)
         self._x = (F @ xm[:, :, None])[:, :, 0]
         self._P = F @ Pm @ Ft + Q
         self._mu = np.array([c0, c1])
+        self._in_xp = False
 
     def _correct(self, z) -> None:
+        self._in_xp = False
         x, P = self._x, self._P
         PHt = P[:, :, _POS]  # (m, d, 2)
         S = PHt[:, _POS, :] + self._R  # (m, 2, 2)
@@ -239,17 +251,18 @@ class _IMMBase(Estimator):
         det_a = a00 * a11 - a01 * a10
         det_b = b00 * b11 - b01 * b10
         Si = np.array(
-            [
-                [[a11 / det_a, -a01 / det_a], [-a10 / det_a, a00 / det_a]],
-                [[b11 / det_b, -b01 / det_b], [-b10 / det_b, b00 / det_b]],
-            ]
-        )
-        y = np.array([[[z0 - xa], [z1 - ya]], [[z0 - xb], [z1 - yb]]])  # innovations
+            [a11 / det_a, -a01 / det_a, -a10 / det_a, a00 / det_a]
+            + [b11 / det_b, -b01 / det_b, -b10 / det_b, b00 / det_b]
+        ).reshape(2, 2, 2)
+        y = np.array([z0 - xa, z1 - ya, z0 - xb, z1 - yb]).reshape(2, 2, 1)  # innovations
         PHt = P[:, :, _POS]
         K = PHt @ Si
-        self._x = x + (K @ y)[:, :, 0]
+        d = self._d
+        x_new, P_new = self._xp[:, :d], self._xp[:, d:].reshape(P.shape)
+        np.add(x, (K @ y)[:, :, 0], out=x_new)
         P = P - K @ PHt.transpose(0, 2, 1)
-        self._P = 0.5 * (P + P.transpose(0, 2, 1))
+        np.multiply(0.5, P + P.transpose(0, 2, 1), out=P_new)
+        self._x, self._P, self._in_xp = x_new, P_new, True
         qa, qb = (y.transpose(0, 2, 1) @ Si @ y).ravel().tolist()
         la, lb = np.log(np.array([det_a, det_b])).tolist()
         la, lb = -0.5 * (qa + la), -0.5 * (qb + lb)

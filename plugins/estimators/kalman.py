@@ -123,7 +123,10 @@ class KalmanCV(Estimator):
         p = self.params
         self._F = cv_matrix(p.period)
         self._Q = process_noise(p.period, p.q_sigma**2, p.period)
+        self._nominal = (self._F, self._F.T, self._Q)
+        self._cache_dt, self._cache = -1.0, self._nominal
         self._R = p.meas_var * np.eye(2)
+        self._R_list = self._R.ravel().tolist()
         self._world: World | None = None
         self.model = MotionModel(LABELS, p.period, (Mode("cv", "cv", p.q_sigma**2),))
         """The motion model filtered with (also in every ``Estimate.model``)."""
@@ -139,11 +142,15 @@ class KalmanCV(Estimator):
         self._world = world
         self._clear()
 
-    def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def _matrices(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, F^T, Q)`` for a step of ``dt``: the nominal ones, or built once per new dt."""
         p = self.params
         if abs(dt - p.period) <= _DT_TOL * p.period:
-            return self._F, self._Q
-        return cv_matrix(dt), process_noise(dt, p.q_sigma**2, p.period)
+            return self._nominal
+        if dt != self._cache_dt:
+            F = cv_matrix(dt)
+            self._cache_dt, self._cache = dt, (F, F.T, process_noise(dt, p.q_sigma**2, p.period))
+        return self._cache
 
     def update(self, observation: Observation) -> Estimate:
         """Predict to ``observation.t`` and, unless ``observation.z`` is None, update.
@@ -177,20 +184,29 @@ class KalmanCV(Estimator):
         if dt < 0:
             raise ValueError(f"observation at t={t} is earlier than the previous one ({self._t})")
         if dt > 0:
-            F, Q = self._matrices(dt)
+            F, Ft, Q = self._matrices(dt)
             self._x = F @ self._x
-            self._P = F @ self._P @ F.T + Q
+            self._P = F @ self._P @ Ft + Q
             self._t = t
         if z is not None:
             self._correct(np.asarray(z, dtype=float))
         return self._estimate()
 
     def _correct(self, z: np.ndarray) -> None:
+        # the 2 x 2 innovation covariance S = C P C^T + R and its closed-form inverse in Python
+        # floats: the same operations, in the same order, as the array form
+        # [[S11, -S01], [-S10, S00]] / det
         x, P = self._x, self._P
+        z0, z1 = z.tolist()
+        r00, r01, r10, r11 = self._R_list
+        (s00, s01), (s10, s11) = P[_POS, _POS].tolist()
+        s00, s01, s10, s11 = s00 + r00, s01 + r01, s10 + r10, s11 + r11
+        det = s00 * s11 - s01 * s10
+        Si = np.array([s11 / det, -s01 / det, -s10 / det, s00 / det]).reshape(2, 2)
+        x0, _, x2, _ = x.tolist()
         PHt = P[:, _POS]
-        S = PHt[_POS, :] + self._R
-        K = PHt @ inv2(S)
-        self._x = x + K @ (z - x[_POS])
+        K = PHt @ Si
+        self._x = x + K @ np.array([z0 - x0, z1 - x2])
         P = P - K @ PHt.T
         self._P = 0.5 * (P + P.T)
 
@@ -199,7 +215,3 @@ class KalmanCV(Estimator):
             t=self._t, mean=self._x.copy(), cov=self._P.copy(), labels=LABELS, model=self.model
         )
 
-
-def inv2(S: np.ndarray) -> np.ndarray:
-    det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-    return np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
