@@ -4,6 +4,11 @@ Run ``python bench/bench_imm.py [n_updates]``. Both sides filter the same noisy 
 with the REFERENCE A parameters; a cycle is filterpy's ``predict(); update(z)`` against our
 ``update(Observation)`` (which also builds the returned ``Estimate``, with mode-conditioned
 copies). Each side is timed best-of-5 and the outputs are checked to agree. Goal: IMM >= 4x.
+
+The second table times the predictors (horizon 5 x 0.5 s, the accompany study's) on the
+filtered estimates: our ``cv`` and ``imm`` ``predict`` against the same propagation with
+filterpy (``KalmanFilter.predict()`` per step and mode from a copy of the state, then the
+eq. (4a) mixture), outputs checked to agree.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import numpy as np
 from filterpy.kalman import IMMEstimator as FilterpyIMM
 from filterpy.kalman import KalmanFilter
 
-from hristudy.core.types import Observation, Participant, World
+from hristudy.core.types import Estimate, Observation, Participant, World
 from hristudy.plugins.estimators import (
     IMM3Estimator,
     IMMEstimator,
@@ -26,9 +31,11 @@ from hristudy.plugins.estimators import (
     process_noise,
     turn_matrix,
 )
+from hristudy.plugins.predictors import CVPredictor, IMMPredictor
 
 T = 0.05
 REPEATS = 5
+STEP, HORIZON = 0.5, 5  # the predictors' horizon (REFERENCE A)
 
 
 def track(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -91,6 +98,71 @@ def run_filterpy(make: Callable[[np.ndarray], object], z: np.ndarray) -> Callabl
     return run
 
 
+def estimates(cls: type, t: np.ndarray, z: np.ndarray) -> list[Estimate]:
+    """Every estimate of ``cls`` on the track."""
+    world = World(robot_type="unicycle", dt=T, bounds=np.array([[0.0, 100.0], [0.0, 100.0]]))
+    est = cls()
+    est.reset(rng=np.random.default_rng(0), participant=Participant(id=0), world=world)
+    return [est.update(Observation(float(tk), zk)) for tk, zk in zip(t, z, strict=True)]
+
+
+def run_predictor(predictor, ests: list[Estimate]) -> Callable[[], np.ndarray]:
+    def run() -> np.ndarray:
+        for e in ests:
+            out = predictor.predict(e, e.t)
+        return out.mean
+
+    return run
+
+
+def run_filterpy_predict(ests: list[Estimate], models) -> Callable[[], np.ndarray]:
+    """filterpy's ``KalmanFilter.predict`` per mode and step; the eq. (4a) position mixture."""
+    filters = []
+    for F, Q in models:
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        kf.F, kf.Q = F, Q
+        filters.append(kf)
+
+    def run() -> np.ndarray:
+        for e in ests:
+            means = e.mode_means if e.mode_means is not None else e.mean[None]
+            covs = e.mode_covs if e.mode_covs is not None else e.cov[None]
+            mu = e.mode_probs if e.mode_probs is not None else np.ones(1)
+            pos = np.empty((HORIZON, len(filters), 2))
+            for j, kf in enumerate(filters):
+                kf.x, kf.P = means[j][:, None].copy(), covs[j].copy()
+                for k in range(HORIZON):
+                    kf.predict()
+                    pos[k, j] = kf.x[::2, 0]
+            out = np.einsum("j,kjd->kd", mu, pos)
+        return out
+
+    return run
+
+
+def predictors(n: int) -> None:
+    t, z = track(n)
+    imm_est = estimates(IMMEstimator, t, z)[1::10]  # one prediction per 10 updates (2 Hz)
+    kf_est = estimates(KalmanCV, t, z)[1::10]
+    cv_model = [(cv_matrix(STEP), process_noise(STEP, 2.5e-5, T))]
+    imm_model = [*cv_model, (turn_matrix(0.1, STEP), process_noise(STEP, 5e-5, T))]
+    cases = [
+        ("CV predictor", CVPredictor(q_sigma=5e-3), kf_est, cv_model),
+        ("IMM predictor", IMMPredictor(), imm_est, imm_model),
+    ]
+    print(f"\n{len(kf_est)} predictions of {HORIZON} x {STEP} s per run, best of {REPEATS}")
+    print(f"{'predictor':<18}{'ours us/predict':>16}{'filterpy us/predict':>20}{'speed-up':>10}")
+    for label, predictor, ests, models in cases:
+        ours_s, ours_x = best_time(run_predictor(predictor, ests))
+        ref_s, ref_x = best_time(run_filterpy_predict(ests, models))
+        diff = float(np.max(np.abs(np.asarray(ours_x) - np.asarray(ref_x))))
+        per = 1e6 / len(ests)
+        print(
+            f"{label:<18}{ours_s * per:>16.1f}{ref_s * per:>20.1f}{ref_s / ours_s:>9.1f}x"
+            f"   (last prediction max |diff| {diff:.1e})"
+        )
+
+
 def main(n: int = 4000) -> None:
     t, z = track(n)
     cases = [
@@ -117,6 +189,7 @@ def main(n: int = 4000) -> None:
     for label, cls in (("IMM3 (cv, +w, -w)", IMM3Estimator), ("IMM-UKF", IMMUKFEstimator)):
         ours_s, _ = best_time(run_ours(cls, t, z))
         print(f"{label:<18}{ours_s * 1e6 / (n - 1):>16.1f}{'-':>20}{'-':>10}")
+    predictors(n)
 
 
 if __name__ == "__main__":

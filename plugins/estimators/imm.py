@@ -168,7 +168,7 @@ class _IMMBase(Estimator):
                 self._correct2(z)
             else:
                 self._correct(z)
-        return self._estimate2() if two else self._estimate()
+        return self._estimate()
 
     def _predict(self, dt, M, F, Ft, Q, M_list) -> None:
         if self._fast2 and self._m == 2 and F is not None:
@@ -250,10 +250,10 @@ class _IMMBase(Estimator):
         b00, b01, b10, b11 = b00 + r00, b01 + r01, b10 + r10, b11 + r11
         det_a = a00 * a11 - a01 * a10
         det_b = b00 * b11 - b01 * b10
-        Si = np.array(
-            [a11 / det_a, -a01 / det_a, -a10 / det_a, a00 / det_a]
-            + [b11 / det_b, -b01 / det_b, -b10 / det_b, b00 / det_b]
-        ).reshape(2, 2, 2)
+        # [[S11, -S01], [-S10, S00]] / det per mode
+        inv_a = [a11 / det_a, -a01 / det_a, -a10 / det_a, a00 / det_a]
+        inv_b = [b11 / det_b, -b01 / det_b, -b10 / det_b, b00 / det_b]
+        Si = np.array([*inv_a, *inv_b]).reshape(2, 2, 2)
         y = np.array([z0 - xa, z1 - ya, z0 - xb, z1 - yb]).reshape(2, 2, 1)  # innovations
         PHt = P[:, :, _POS]
         K = PHt @ Si
@@ -272,28 +272,6 @@ class _IMMBase(Estimator):
         wa, wb = mu0 * ea, mu1 * eb
         total = wa + wb
         self._mu = np.array([wa / total, wb / total])
-
-    def _estimate2(self) -> Estimate:
-        """:meth:`_estimate` for two modes, bit for bit (``einsum`` as two products)."""
-        x, P, mu = self._x, self._P, self._mu
-        mean = mu @ x
-        d = x - mean
-        mu0, mu1 = mu.tolist()
-        cov = mu0 * P[0]
-        cov += mu1 * P[1]
-        cov += 0.0  # einsum's zero start: -0.0 + -0.0 is +0.0 there
-        cov += (d.T * mu) @ d
-        return Estimate(
-            t=self._t,
-            mean=mean,
-            cov=cov,
-            labels=self.model.labels,
-            mode_probs=mu.copy(),
-            mode_names=self.mode_names,
-            mode_means=x.copy(),
-            mode_covs=P.copy(),
-            model=self.model,
-        )
 
     def _estimate(self) -> Estimate:
         x, P, mu = self._x, self._P, self._mu

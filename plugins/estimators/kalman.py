@@ -214,4 +214,3 @@ class KalmanCV(Estimator):
         return Estimate(
             t=self._t, mean=self._x.copy(), cov=self._P.copy(), labels=LABELS, model=self.model
         )
-

@@ -386,3 +386,41 @@ def test_two_mode_fast_path_equals_the_general_cycle():
         _close(a.mean, b.mean)
         _close(a.cov, b.cov)
         _close(a.mode_probs, b.mode_probs)
+
+
+@pytest.mark.parametrize("cls", [KalmanCV, IMMEstimator, IMM3Estimator, IMMUKFEstimator])
+def test_a_clone_mid_episode_continues_bit_for_bit(cls):
+    # the two-mode IMM keeps its corrected moments in a side-by-side buffer and the KF caches
+    # per-dt matrices: a pickled copy (buffer views and caches rebuilt) must continue exactly,
+    # through dropouts, repeated stamps and an irregular step
+    t, z = _noisy_track(120)
+    t = t.copy()
+    t[60:] += 0.013  # one irregular step
+    obs = [Observation(t[k], None if k % 9 == 4 else z[k]) for k in range(len(t))]
+    obs.insert(30, Observation(t[29], z[30]))  # a repeated stamp
+    est = _reset(cls())
+    for o in obs[:40]:
+        est.update(o)
+    clone = pickle.loads(pickle.dumps(est))
+    for o in obs[40:]:
+        a, b = est.update(o), clone.update(o)
+        for name in ("mean", "cov", "mode_probs", "mode_means", "mode_covs"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert (x is None and y is None) or x.tobytes() == y.tobytes(), name
+
+
+def test_motion_model_matrix_cache_is_exact_and_not_pickled():
+    model = IMMEstimator().model
+    rng = np.random.default_rng(2)
+    x, A = rng.normal(size=4), rng.normal(size=(4, 4))
+    P = A @ A.T
+    for dt in (T, 0.5, 0.0123):
+        for j, mode in enumerate(model.modes):
+            F, Q = mode.matrix(dt, 4), mode.noise(dt, model.period, 4)
+            for _ in range(2):  # built, then from the cache
+                xj, Pj = model.propagate(j, x, P, dt)
+                assert xj.tobytes() == (F @ x).tobytes()
+                assert Pj.tobytes() == (F @ P @ F.T + Q).tobytes()
+    assert model._steps and not model._steps[(0, T)][0].flags.writeable
+    clone = pickle.loads(pickle.dumps(model))
+    assert clone == model and clone._steps == {}

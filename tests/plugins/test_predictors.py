@@ -283,3 +283,14 @@ def test_registration_and_capabilities():
         assert {"prediction:mean", "prediction:cov"} <= cls.provides
         assert "estimate:position-velocity2d" in cls.requires
         pickle.loads(pickle.dumps(cls()))
+
+
+def test_cv_predictions_do_not_depend_on_earlier_leads():
+    # the predictor caches the lead-time matrices: interleaved leads give exactly what a
+    # fresh predictor gives for each
+    est = _estimate([1.0, 1.2, 2.0, -0.4], np.diag([0.3, 0.1, 0.2, 0.05]), t=1.0)
+    shared = _reset(CVPredictor())
+    for lead in (0.0, 0.05, 0.0, 0.137, 0.05):
+        a = shared.predict(est, 1.0 + lead)
+        b = _reset(CVPredictor()).predict(est, 1.0 + lead)
+        assert a.mean.tobytes() == b.mean.tobytes() and a.cov.tobytes() == b.cov.tobytes()
