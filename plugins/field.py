@@ -31,10 +31,8 @@ sharp turns so that the human stands exactly on each destination.
 
 from __future__ import annotations
 
-import bisect
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
@@ -46,20 +44,29 @@ from hristudy.core.params import ParameterError, ParamSchema, param
 from hristudy.core.registry import lazy_import
 from hristudy.core.types import Action, Ball, Participant, Sector, Truth, World
 
+from .field_path import (
+    _EPS,
+    _TWO_PI,
+    _Arc,
+    _build_path,
+    _LayoutError,
+    _Line,
+    _Pause,
+    _piece_point,
+    _Timeline,
+)
+from .field_scene import _HUMAN, _OBSTACLE, _ROBOT, _Scene
+
 pymunk = lazy_import("pymunk", install="hristudy[field]")
 
 __all__ = ["FieldSimulator", "ObstacleSpec"]
 
-_TWO_PI = 2.0 * math.pi
-_SWAY_TAPER = 1.0  # m: sway fades out over this distance next to sharp turns
-_ARC_STEPS_PER_QUARTER = 16  # polygon resolution of sectors (vertex overshoot 0.12 % of r)
 _PATH_CHECK_STEP = 0.2  # m: spacing of the path samples checked against obstacles
 _BISECT_ITERS = 20
-_EPS = 1e-9
-
-# collision types and shape-filter categories
-_ROBOT, _HUMAN, _OBSTACLE = 1, 2, 3
-_OBSTACLE_FILTER = None  # pymunk.ShapeFilter(mask=1 << _OBSTACLE), made at first use
+# pymunk steps are skipped while the robot is farther than this from any contact (_place);
+# tests switch the skipping off to compare with stepping every time
+_FAR_MARGIN = 0.05  # m
+_SKIP_FAR_STEPS = True
 
 # REFERENCE A (2014 code)
 _DESTINATIONS = [[30.0, 20.0], [76.7, 10.0], [70.0, 43.3], [83.3, 76.7], [6.7, 86.7]]
@@ -125,328 +132,6 @@ class ObstacleSpec(BaseModel):
         if self.kind == "circle":
             return Ball(c, self.radius)
         return Sector(c, self.radius, self.start, self.end)
-
-
-# -------------------------------------------------------------------------------- human path
-
-
-@dataclass(frozen=True)
-class _Line:
-    p0: tuple[float, float]
-    u: tuple[float, float]  # unit direction
-    length: float
-    taper0: bool  # starts at a corner (sway tapers to 0 there)
-    taper1: bool
-    leg: int
-    turning: bool = False
-
-
-@dataclass(frozen=True)
-class _Arc:
-    center: tuple[float, float]
-    radius: float
-    beta0: float
-    sdir: int  # +1 counter-clockwise, -1 clockwise
-    length: float
-    leg: int
-    turning: bool = True
-
-
-@dataclass(frozen=True)
-class _Pause:
-    at: tuple[float, float]
-    leg: int  # the destination walked to next
-    turning: bool = True
-
-
-def _tangent_angle(p: np.ndarray, c: np.ndarray, r: float, sdir: int, entering: bool) -> float:
-    """Angle on circle (c, r) of the tangent point from/to external point ``p``."""
-    d = p - c
-    alpha = math.acos(r / math.hypot(*d))
-    phi = math.atan2(d[1], d[0])
-    return phi + sdir * alpha if entering else phi - sdir * alpha
-
-
-def _sweep(beta0: float, beta1: float, sdir: int) -> float:
-    return (sdir * (beta1 - beta0)) % _TWO_PI
-
-
-def _line(a: np.ndarray, b: np.ndarray, taper0: bool, taper1: bool, leg: int) -> _Line:
-    d = b - a
-    length = float(math.hypot(*d))
-    u = (float(d[0] / length), float(d[1] / length)) if length > 0 else (1.0, 0.0)
-    return _Line((float(a[0]), float(a[1])), u, length, taper0, taper1, leg)
-
-
-def _arc(c: np.ndarray, r: float, beta0: float, sweep: float, sdir: int, leg: int) -> _Arc:
-    return _Arc((float(c[0]), float(c[1])), r, beta0, sdir, r * sweep, leg)
-
-
-def _seg_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[float, float]:
-    """Distance from ``c`` to segment ab and the projection parameter in [0, 1]."""
-    d = b - a
-    lam = float(np.clip(np.dot(c - a, d) / max(np.dot(d, d), _EPS), 0.0, 1.0))
-    return float(np.linalg.norm(a + lam * d - c)), lam
-
-
-class _LayoutError(ValueError):
-    def __init__(self, key: str, message: str):
-        self.key = key
-        super().__init__(message)
-
-
-def _build_path(
-    start: np.ndarray,
-    dests: np.ndarray,
-    circles: Sequence[tuple[np.ndarray, float]],
-    arc_radius: float,
-    rounding_margin: float,
-    human_radius: float,
-) -> list[_Line | _Arc | _Pause]:
-    """Geometric pieces of the human's route (pauses are placeholders at sharp turns)."""
-    n = len(dests)
-    rounded: dict[int, int] = {}  # destination index -> circle index
-    for i in range(n - 1):
-        for j, (c, rc) in enumerate(circles):
-            if np.linalg.norm(dests[i] - c) <= arc_radius + rounding_margin:
-                if arc_radius < rc + human_radius:
-                    raise _LayoutError(
-                        "arc_radius",
-                        f"must be >= circle radius + human radius = {rc + human_radius:g} to "
-                        f"round obstacle {j} at destination {i}, got {arc_radius:g}",
-                    )
-                rounded[i] = j
-                break
-    for i in rounded:
-        if i + 1 in rounded:
-            raise _LayoutError(
-                "destinations",
-                f"destinations {i} and {i + 1} both lie next to a circular obstacle; the human "
-                "cannot round two circles in a row",
-            )
-
-    pieces: list[_Line | _Arc | _Pause] = []
-
-    def straight(a: np.ndarray, b: np.ndarray, ta: bool, tb: bool, leg: int) -> None:
-        # detour around the first circular obstacle the leg would hit
-        hits = []
-        for c, rc in circles:
-            dist, lam = _seg_distance(a, b, c)
-            if dist < rc + human_radius and 0 < lam < 1:
-                hits.append((lam, c, rc))
-        if not hits:
-            pieces.append(_line(a, b, ta, tb, leg))
-            return
-        _, c, rc = min(hits, key=lambda h: h[0])
-        r = max(arc_radius, rc + human_radius)
-        if min(np.linalg.norm(a - c), np.linalg.norm(b - c)) <= r:
-            raise _LayoutError(
-                "destinations",
-                f"the leg to destination {leg} passes a circular obstacle at "
-                f"({c[0]:g}, {c[1]:g}) too closely to detour on a {r:g} m arc",
-            )
-        options = []
-        for sdir in (1, -1):
-            b0 = _tangent_angle(a, c, r, sdir, entering=True)
-            b1 = _tangent_angle(b, c, r, sdir, entering=False)
-            options.append((_sweep(b0, b1, sdir), sdir, b0, b1))
-        sweep, sdir, b0, b1 = min(options)
-        p_in = c + r * np.array([math.cos(b0), math.sin(b0)])
-        p_out = c + r * np.array([math.cos(b1), math.sin(b1)])
-        pieces.append(_line(a, p_in, ta, False, leg))
-        pieces.append(_arc(c, r, b0, sweep, sdir, leg))
-        pieces.append(_line(p_out, b, False, tb, leg))
-
-    prev = start
-    i = 0
-    while i < n:
-        if i in rounded:
-            c, _ = circles[rounded[i]]
-            b, nxt = dests[i], dests[i + 1]
-            r = arc_radius
-            for what, p in (("previous point", prev), ("next destination", nxt)):
-                if np.linalg.norm(p - c) <= r + _EPS:
-                    raise _LayoutError(
-                        "destinations",
-                        f"destination {i} is rounded on the arc around ({c[0]:g}, {c[1]:g}), "
-                        f"but the {what} lies inside that {r:g} m arc",
-                    )
-            psi = math.atan2(b[1] - c[1], b[0] - c[0])
-            options = []
-            for sdir in (1, -1):
-                b0 = _tangent_angle(prev, c, r, sdir, entering=True)
-                b1 = _tangent_angle(nxt, c, r, sdir, entering=False)
-                sweep = _sweep(b0, b1, sdir)
-                to_dest = _sweep(b0, psi, sdir)
-                options.append((to_dest > sweep, sweep, sdir, b0, b1, to_dest))
-            _, sweep, sdir, b0, b1, to_dest = min(options)
-            if to_dest > sweep:  # destination not passed on either arc: visit at the entry
-                to_dest = 0.0
-            p_in = c + r * np.array([math.cos(b0), math.sin(b0)])
-            p_out = c + r * np.array([math.cos(b1), math.sin(b1)])
-            pieces.append(_line(prev, p_in, True, False, i))
-            if to_dest > 0:
-                pieces.append(_arc(c, r, b0, to_dest, sdir, i))
-            pieces.append(_arc(c, r, b0 + sdir * to_dest, sweep - to_dest, sdir, i + 1))
-            last = i + 1 == n - 1
-            pieces.append(_line(p_out, nxt, False, True, i + 1))
-            if not last:
-                pieces.append(_Pause((float(nxt[0]), float(nxt[1])), i + 2))
-            prev = nxt
-            i += 2
-            continue
-        straight(prev, dests[i], True, True, i)
-        if i < n - 1:
-            pieces.append(_Pause((float(dests[i][0]), float(dests[i][1])), i + 1))
-        prev = dests[i]
-        i += 1
-    return pieces
-
-
-def _piece_point(piece: _Line | _Arc | _Pause, s: float) -> tuple[float, float]:
-    if isinstance(piece, _Pause):
-        return piece.at
-    if isinstance(piece, _Line):
-        return piece.p0[0] + s * piece.u[0], piece.p0[1] + s * piece.u[1]
-    beta = piece.beta0 + piece.sdir * s / piece.radius
-    return (
-        piece.center[0] + piece.radius * math.cos(beta),
-        piece.center[1] + piece.radius * math.sin(beta),
-    )
-
-
-class _Timeline:
-    """The human's motion in time for one participant: position and velocity at ``t``."""
-
-    def __init__(
-        self,
-        pieces: list[_Line | _Arc | _Pause],
-        speed: float,
-        pause: float,
-        sway_amp: float,
-        sway_freq: float,
-        sway_phase: float,
-        turn_window: float,
-    ):
-        self.pieces = pieces
-        self.speed = speed
-        self.amp = sway_amp
-        self.omega = _TWO_PI * sway_freq
-        self.phase = sway_phase
-        self.t0: list[float] = []
-        self.tau0: list[float] = []  # walking time (pauses excluded), drives the sway phase
-        self.dur: list[float] = []
-        maneuvers: list[tuple[float, float]] = []
-        t = tau = 0.0
-        for p in pieces:
-            d = pause if isinstance(p, _Pause) else p.length / speed
-            self.t0.append(t)
-            self.tau0.append(tau)
-            self.dur.append(d)
-            if p.turning:
-                maneuvers.append((t, t + d))
-            t += d
-            if not isinstance(p, _Pause):
-                tau += d
-        self.t_end = t
-        merged: list[list[float]] = []
-        for a, b in maneuvers:
-            if merged and a <= merged[-1][1] + turn_window + _EPS:
-                merged[-1][1] = b
-            else:
-                merged.append([a, b])
-        self.turn_intervals = [(a, b + turn_window) for a, b in merged]
-        last = pieces[-1]
-        self.end_point = _piece_point(last, 0.0 if isinstance(last, _Pause) else last.length)
-
-    def turning(self, t: float) -> bool:
-        return any(a - _EPS <= t <= b + _EPS for a, b in self.turn_intervals)
-
-    def state(self, t: float) -> tuple[float, float, float, float, int]:
-        """Position (x, y), velocity (vx, vy) and leg index at time ``t``."""
-        if t >= self.t_end - _EPS:
-            return (*self.end_point, 0.0, 0.0, self.pieces[-1].leg)
-        k = max(bisect.bisect_right(self.t0, t) - 1, 0)
-        while self.dur[k] == 0.0 and k + 1 < len(self.pieces):  # skip zero pauses
-            k += 1
-        p = self.pieces[k]
-        if isinstance(p, _Pause):
-            return (*p.at, 0.0, 0.0, p.leg)
-        dt = t - self.t0[k]
-        v = self.speed
-        s = v * dt
-        arg = self.omega * (self.tau0[k] + dt) + self.phase
-        w = self.amp * math.sin(arg)  # lateral offset to the left of travel
-        w_dot = self.amp * self.omega * math.cos(arg)
-        if isinstance(p, _Line):
-            taper, taper_dot = 1.0, 0.0
-            if p.taper0 and s < taper * _SWAY_TAPER:
-                taper, taper_dot = s / _SWAY_TAPER, v / _SWAY_TAPER
-            if p.taper1 and p.length - s < taper * _SWAY_TAPER:
-                taper, taper_dot = (p.length - s) / _SWAY_TAPER, -v / _SWAY_TAPER
-            ux, uy = p.u
-            off = w * taper
-            off_dot = w_dot * taper + w * taper_dot
-            x = p.p0[0] + s * ux - off * uy
-            y = p.p0[1] + s * uy + off * ux
-            return x, y, v * ux - off_dot * uy, v * uy + off_dot * ux, p.leg
-        beta = p.beta0 + p.sdir * s / p.radius
-        cb, sb = math.cos(beta), math.sin(beta)
-        rho = p.radius - p.sdir * w  # left of travel is inwards on a ccw arc
-        beta_dot = p.sdir * v / p.radius
-        vx = -rho * beta_dot * sb - p.sdir * w_dot * cb
-        vy = rho * beta_dot * cb - p.sdir * w_dot * sb
-        return p.center[0] + rho * cb, p.center[1] + rho * sb, vx, vy, p.leg
-
-
-# ------------------------------------------------------------------------------- pymunk scene
-
-
-def _obstacle_shapes(body: pymunk.Body, obstacles: Sequence[ObstacleSpec]) -> list[list]:
-    """pymunk shapes per obstacle (sectors as convex polygons circumscribing the arc)."""
-    out = []
-    for ob in obstacles:
-        c = ob.center
-        if ob.kind == "circle":
-            out.append([pymunk.Circle(body, ob.radius, (c[0], c[1]))])
-            continue
-        span = ob.end - ob.start
-        n_pieces = max(1, math.ceil(span / (0.5 * math.pi) - 1e-9))
-        shapes = []
-        for k in range(n_pieces):
-            a0 = ob.start + span * k / n_pieces
-            a1 = ob.start + span * (k + 1) / n_pieces
-            n_seg = max(2, math.ceil(_ARC_STEPS_PER_QUARTER * (a1 - a0) / (0.5 * math.pi)))
-            half = 0.5 * (a1 - a0) / n_seg
-            r_out = ob.radius / math.cos(half)  # edges tangent to the true arc
-            verts = [(c[0], c[1])]
-            # end vertices on the true radius along the sector's straight edges
-            verts.append((c[0] + ob.radius * math.cos(a0), c[1] + ob.radius * math.sin(a0)))
-            for j in range(n_seg):
-                a = a0 + (2 * j + 1) * half
-                verts.append((c[0] + r_out * math.cos(a), c[1] + r_out * math.sin(a)))
-            verts.append((c[0] + ob.radius * math.cos(a1), c[1] + ob.radius * math.sin(a1)))
-            shapes.append(pymunk.Poly(body, verts))
-        out.append(shapes)
-    return out
-
-
-def _static_space(obstacles: Sequence[ObstacleSpec]) -> tuple[pymunk.Space, dict[Any, int]]:
-    space = pymunk.Space()
-    owner: dict[Any, int] = {}
-    for j, shapes in enumerate(_obstacle_shapes(space.static_body, obstacles)):
-        for shape in shapes:
-            shape.collision_type = _OBSTACLE
-            shape.filter = pymunk.ShapeFilter(categories=1 << _OBSTACLE)
-            owner[shape] = j
-            space.add(shape)
-    return space, owner
-
-
-def _nearest(space: pymunk.Space, p: tuple[float, float], within: float):
-    global _OBSTACLE_FILTER
-    _OBSTACLE_FILTER = _OBSTACLE_FILTER or pymunk.ShapeFilter(mask=1 << _OBSTACLE)
-    return space.point_query_nearest(p, within, _OBSTACLE_FILTER)
 
 
 # ------------------------------------------------------------------------------- simulator
@@ -584,7 +269,7 @@ class FieldSimulator(Simulator):
         p = self.params
         self._pieces = self._layout(p)
         self._obstacles = tuple(ob.to_core() for ob in p.obstacles)
-        self._space: pymunk.Space | None = None
+        self._scene: _Scene | None = None
 
     # -- validation ----------------------------------------------------------------------
 
@@ -621,26 +306,26 @@ class FieldSimulator(Simulator):
                 raise _LayoutError("destinations", f"destination {i} equals the previous point")
             prev = d
         pieces = _build_path(start, dests, circles, p.arc_radius, p.rounding_margin, p.human_radius)
-        space, owner = _static_space(p.obstacles)
+        scene = _Scene(p.obstacles)
         for key, q, r in (
             ("human_start", p.human_start, p.human_radius),
             ("robot_start", p.robot_start[:2], p.robot_radius),
         ):
-            hit = _nearest(space, (q[0], q[1]), r)
+            hit = scene.hit(q[0], q[1], r)
             if hit is not None:
-                raise _LayoutError(key, f"overlaps obstacle {owner[hit.shape]}")
+                raise _LayoutError(key, f"overlaps obstacle {scene.owner[hit]}")
         for piece in pieces:
             if isinstance(piece, _Pause):
                 continue
             n = max(2, math.ceil(piece.length / _PATH_CHECK_STEP) + 1)
             for s in np.linspace(0.0, piece.length, n):
-                hit = _nearest(space, _piece_point(piece, float(s)), p.human_radius)
+                hit = scene.hit(*_piece_point(piece, float(s)), p.human_radius)
                 if hit is not None:
                     d = dests[min(piece.leg, len(dests) - 1)]
                     raise _LayoutError(
                         "destinations",
                         f"the human's path to destination {piece.leg} ({d[0]:g}, {d[1]:g}) "
-                        f"runs into obstacle {owner[hit.shape]}; move the destination or the "
+                        f"runs into obstacle {scene.owner[hit]}; move the destination or the "
                         "obstacle",
                     )
         return pieces
@@ -707,7 +392,8 @@ class FieldSimulator(Simulator):
 
     def _build_space(self) -> None:
         p = self.params
-        space, _ = _static_space(p.obstacles)
+        self._scene = _Scene(p.obstacles)
+        space = self._scene.space
         self._human_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         human = pymunk.Circle(self._human_body, p.human_radius)
         human.collision_type = _HUMAN
@@ -733,21 +419,38 @@ class FieldSimulator(Simulator):
         for other in (_HUMAN, _OBSTACLE):
             space.on_collision(_ROBOT, other, begin=begin, separate=separate, data=other)
         self._space = space
+        # beyond these centre distances pymunk cannot report a contact (see _place)
+        self._far_obstacle = p.robot_radius + p.contact_tolerance + _FAR_MARGIN
+        self._far_human = self._far_obstacle + p.human_radius
 
     def _place(self, step_dt: float) -> None:
-        """Move the bodies to the current poses, let pymunk find contacts, cache the truth."""
+        """Move the bodies to the current poses, let pymunk find contacts, cache the truth.
+
+        pymunk is stepped only when it can report something: while no contact is in progress
+        and the robot's contact disc is more than ``_FAR_MARGIN`` from every obstacle (the
+        nearest-obstacle distance is measured anyway) and from the human's disc, a step would
+        call no collision callback, so it is skipped (the bodies are moved at the next one).
+        """
         t = self._k * self.params.dt
         hx, hy, hvx, hvy, leg = self._timeline.state(t)
-        self._human_body.position = (hx, hy)
-        self._robot_body.position = (self._robot[0], self._robot[1])
-        # positions are set directly, so pymunk must not integrate velocities on top
-        self._space.step(max(step_dt, 1e-6))
-        r = self.params.robot_radius
-        hit = _nearest(self._space, (self._robot[0], self._robot[1]), math.inf)
-        self._obstacle_distance = hit.distance if hit is not None else math.inf
-        clearance = hit.distance - r if hit is not None else math.inf
-        c_h = self._touching[_HUMAN] > 0
-        c_o = self._touching[_OBSTACLE] > 0
+        rx, ry = self._robot[0], self._robot[1]
+        distance = self._scene.distance(rx, ry)
+        self._obstacle_distance = distance
+        touching = self._touching
+        if not (
+            _SKIP_FAR_STEPS
+            and touching[_HUMAN] == 0
+            and touching[_OBSTACLE] == 0
+            and distance > self._far_obstacle
+            and math.hypot(rx - hx, ry - hy) > self._far_human
+        ):
+            self._human_body.position = (hx, hy)
+            self._robot_body.position = (rx, ry)
+            # positions are set directly, so pymunk must not integrate velocities on top
+            self._space.step(max(step_dt, 1e-6))
+        clearance = distance - self.params.robot_radius
+        c_h = touching[_HUMAN] > 0
+        c_o = touching[_OBSTACLE] > 0
         self._truth = Truth(
             t=t,
             human=np.array([hx, hy]),
@@ -807,18 +510,18 @@ class FieldSimulator(Simulator):
     def _free_fraction(self, x0: float, y0: float, x1: float, y1: float) -> float:
         """Largest fraction of the move (x0, y0) -> (x1, y1) keeping the robot off obstacles."""
         r = self.params.robot_radius
-        space = self._space
+        hit = self._scene.hit
         length = math.hypot(x1 - x0, y1 - y0)
         n = max(1, math.ceil(length / (0.5 * r)))
         lo = 0.0
         for j in range(1, n + 1):
             hi = j / n
-            if _nearest(space, (x0 + hi * (x1 - x0), y0 + hi * (y1 - y0)), r) is None:
+            if hit(x0 + hi * (x1 - x0), y0 + hi * (y1 - y0), r) is None:
                 lo = hi
                 continue
             for _ in range(_BISECT_ITERS):
                 mid = 0.5 * (lo + hi)
-                if _nearest(space, (x0 + mid * (x1 - x0), y0 + mid * (y1 - y0)), r) is None:
+                if hit(x0 + mid * (x1 - x0), y0 + mid * (y1 - y0), r) is None:
                     lo = mid
                 else:
                     hi = mid
@@ -828,9 +531,10 @@ class FieldSimulator(Simulator):
     # -- pickling (pymunk spaces with Python callbacks do not pickle) -------------------------
 
     def __getstate__(self) -> dict[str, Any]:
-        skip = {"_space", "_human_body", "_robot_body", "_truth", "_timeline", "_sensor_rng"}
+        skip = {"_space", "_scene", "_human_body", "_robot_body", "_truth", "_timeline"}
+        skip.add("_sensor_rng")
         state = {k: v for k, v in self.__dict__.items() if k not in skip}
-        state["_space"] = None
+        state["_space"] = state["_scene"] = None
         return state
 
 

@@ -337,10 +337,10 @@ def test_robot_stops_at_a_semicircle():
     assert x.max() == pytest.approx(80.0 - 0.3, abs=1e-4)
     assert truths[-1].extra["contact_obstacle"] == 1
     # a point just inside the true arc, off the polygon's vertices, is inside the shape
-    space, _ = field._static_space(sim.params.obstacles)
+    scene = field._Scene(sim.params.obstacles)
     a = math.pi + 0.3
     inside = (100 + 19.999 * math.cos(a), 33 + 19.999 * math.sin(a))
-    assert space.point_query_nearest(inside, 0.0, field._OBSTACLE_FILTER).distance < 0
+    assert scene.space.point_query_nearest(inside, 0.0, scene.filter).distance < 0
 
 
 class _Steer(Planner):
