@@ -165,6 +165,48 @@ class _Rows:
         return None if self.missing or self.data is None or n == 0 else self.data[:n]
 
 
+class _Named:
+    """Rows of named quantities (``Truth.extra``, ``Truth.task``); a key absent at a step is
+    NaN there.
+
+    The episode loop gives the same keys at every step, so after a step that gave every known
+    key with a value, the next step whose keys are the same (in the same order) is copied
+    straight into the buffers; any other step (a new or missing key, a None) takes the
+    general path, which gives the same rows.
+    """
+
+    __slots__ = ("rows", "_keys", "_buffers")
+
+    def __init__(self) -> None:
+        self.rows: dict[str, _Rows] = {}
+        self._keys: tuple[str, ...] | None = None
+        self._buffers: list[np.ndarray] = []
+
+    def put(self, values: Mapping[str, Any], i: int, capacity: int) -> None:
+        keys = tuple(values)
+        if keys == self._keys:
+            for data, value in zip(self._buffers, values.values()):
+                if value is None:  # a NaN row, remembered as missing: the general path
+                    break
+                data[i] = value
+            else:
+                return
+        rows = self.rows
+        for key, value in values.items():
+            row = rows.get(key)
+            if row is None:  # a key first seen now: NaN before
+                row = rows[key] = _Rows()
+                row.missing.extend(range(i))
+            row.put(i, value, capacity)
+        if len(values) != len(rows):  # a key not given this step: NaN now
+            for key, row in rows.items():
+                if key not in values:
+                    row.missing.append(i)
+        buffers = [rows[k].data for k in keys]
+        complete = len(keys) == len(rows) and all(b is not None for b in buffers)
+        self._keys, self._buffers = (keys, buffers) if complete else (None, [])
+
+
 class Recorder:
     """Collects an episode's samples into buffers sized for the episode.
 
@@ -176,12 +218,12 @@ class Recorder:
 
     def __init__(self, steps: int, readings: int, controls: int) -> None:
         self.capacity = {"truth": steps, "reading": readings, "control": controls}
+        self._steps, self._readings = steps, readings
         self.n_truth = self.n_reading = self.n_estimate = self.n_control = self.n_prediction = 0
         self.t = np.empty(steps)
         self.collision = np.zeros(steps, dtype=bool)
         self.human, self.robot = _Rows(), _Rows()
-        self.extra: dict[str, _Rows] = {}
-        self.task: dict[str, _Rows] = {}
+        self._extra, self._task = _Named(), _Named()
         self.done = False
         self.reading_t, self.reading_arrival = np.empty(readings), np.empty(readings)
         self.reading_z = _Rows()
@@ -194,17 +236,33 @@ class Recorder:
         self.pred_t, self.pred_dt = np.empty(controls), np.empty(controls)
         self.pred_mean, self.pred_cov, self.goal_probs = _Rows(), _Rows(), _Rows()
 
+    @property
+    def extra(self) -> dict[str, _Rows]:
+        """Rows of ``Truth.extra`` by name."""
+        return self._extra.rows
+
+    @property
+    def task(self) -> dict[str, _Rows]:
+        """Rows of ``Truth.task`` by name."""
+        return self._task.rows
+
     def add_truth(self, truth: Truth) -> None:
         """Record one simulator step's ground truth."""
-        i, cap = self.n_truth, self.capacity["truth"]
+        i, cap = self.n_truth, self._steps
         self.t[i] = truth.t
         self.collision[i] = truth.collision
-        self.human.put(i, truth.human, cap)
-        self.robot.put(i, truth.robot, cap)
-        if truth.extra or self.extra:
-            _put_named(self.extra, truth.extra, i, cap)
-        if truth.task or self.task:
-            _put_named(self.task, truth.task, i, cap)
+        human, robot = self.human.data, self.robot.data
+        if human is None or robot is None or truth.human is None or truth.robot is None:
+            self.human.put(i, truth.human, cap)
+            self.robot.put(i, truth.robot, cap)
+        else:  # the buffers exist: copy (as _Rows.put does)
+            human[i] = truth.human
+            robot[i] = truth.robot
+        extra, task = truth.extra, truth.task
+        if extra or self._extra.rows:
+            self._extra.put(extra, i, cap)
+        if task or self._task.rows:
+            self._task.put(task, i, cap)
         self.done = truth.done
         self.n_truth = i + 1
 
@@ -213,17 +271,22 @@ class Recorder:
         i = self.n_reading
         self.reading_t[i] = observation.t
         self.reading_arrival[i] = arrival
-        self.reading_z.put(i, observation.z, self.capacity["reading"])  # None: a NaN row
+        self.reading_z.put(i, observation.z, self._readings)  # None: a NaN row
         self.n_reading = i + 1
 
     def add_estimate(self, estimate: Estimate) -> None:
         """Record an estimate."""
-        i, cap = self.n_estimate, self.capacity["reading"]
+        i, cap = self.n_estimate, self._readings
         if i == 0:
             self.first_estimate = estimate
         self.est_t[i] = estimate.t
-        self.est_mean.put(i, estimate.mean, cap)
-        self.est_cov.put(i, estimate.cov, cap)
+        mean, cov = self.est_mean.data, self.est_cov.data
+        if mean is None or cov is None or estimate.mean is None or estimate.cov is None:
+            self.est_mean.put(i, estimate.mean, cap)
+            self.est_cov.put(i, estimate.cov, cap)
+        else:  # the buffers exist: copy (as _Rows.put does)
+            mean[i] = estimate.mean
+            cov[i] = estimate.cov
         self.est_modes.put(i, estimate.mode_probs, cap)
         self.n_estimate = i + 1
 
@@ -283,20 +346,6 @@ class Recorder:
             participant=participant,
             done=self.done,
         )
-
-
-def _put_named(buffers: dict[str, _Rows], values: Mapping[str, Any], i: int, capacity: int) -> None:
-    """Record step ``i`` of named quantities; a key absent at a step is NaN there."""
-    for key, value in values.items():
-        rows = buffers.get(key)
-        if rows is None:  # a key first seen now: NaN before
-            rows = buffers[key] = _Rows()
-            rows.missing.extend(range(i))
-        rows.put(i, value, capacity)
-    if len(values) != len(buffers):  # a key not given this step: NaN now
-        for key, rows in buffers.items():
-            if key not in values:
-                rows.missing.append(i)
 
 
 def _shape(obstacle: Ball | Sector | Polygon) -> dict[str, Any]:

@@ -95,7 +95,8 @@ def run_episode(
     the readings whose latency has passed to the estimator (and the estimate to the
     predictor's ``observe``); if a control step is due, give the task state to the
     components that override ``observe_task``, then predict and plan; step the simulator
-    with the current action. The world the other components are reset with carries the
+    with the current action. The components' methods are looked up at the start and again
+    at every control step (a method replaced on an instance takes effect from there). The world the other components are reset with carries the
     schedule (``World.timing``). Until the first prediction exists (when the condition has a
     predictor), the simulator's idle action is applied. ``on_start`` is called with the
     world once every component is reset.
@@ -128,19 +129,30 @@ def run_episode(
     n_readings = n_controls = 0
 
     # Bound methods and lists in locals: this loop is the framework's hot path.
-    measure, step, get_truth = simulator.measure, simulator.step, simulator.truth
-    update = estimator.update if estimator is not None else None
     # Predictor.observe is an optional hook: skip the call when it is not overridden.
     overridden = predictor is not None and type(predictor).observe is not Predictor.observe
-    observe = predictor.observe if overridden else None
-    predict = predictor.predict if predictor is not None else None
-    plan = planner.plan
     # observe_task is optional too: only components that override it are told the task.
-    task_observers = [
-        c.observe_task
+    observers = [
+        c
         for c, base in ((predictor, Predictor), (planner, Planner))
         if c is not None and type(c).observe_task is not base.observe_task
     ]
+
+    def bind() -> tuple:
+        """The components' methods, looked up again at every control step: a per-instance
+        wrapper that removes itself (the passive contract checks) then stops costing."""
+        return (
+            simulator.measure,
+            simulator.step,
+            simulator.truth,
+            estimator.update if estimator is not None else None,
+            predictor.observe if overridden else None,
+            predictor.predict if predictor is not None else None,
+            planner.plan,
+            [c.observe_task for c in observers],
+        )
+
+    measure, step, get_truth, update, observe, predict, plan, task_observers = bind()
     add_truth, add_reading, add_estimate = rec.add_truth, rec.add_reading, rec.add_estimate
     add_action, add_prediction = rec.add_action, rec.add_prediction
     dropout_rng = streams.dropout
@@ -152,14 +164,15 @@ def run_episode(
         add_truth(truth)
         if truth.done or i == n_steps:
             break
-        if t + _EPS >= next_reading:
+        t_eps = t + _EPS
+        if t_eps >= next_reading:
             n_readings += 1
             next_reading = n_readings * sensor_period
             z: np.ndarray | None = measure()
             if dropout and dropout_rng.random() < dropout:
                 z = None
             pending.append((t + latency, Observation(t, z)))
-        while pending and pending[0][0] <= t + _EPS:
+        while pending and pending[0][0] <= t_eps:
             obs = pending.popleft()[1]
             add_reading(obs, t)
             if update is not None:
@@ -167,9 +180,11 @@ def run_episode(
                 add_estimate(estimate)
                 if observe is not None:
                     observe(estimate)
-        if t + _EPS >= next_control:
+        if t_eps >= next_control:
             n_controls += 1
             next_control = n_controls * control_period
+            if n_controls > 1:
+                measure, step, get_truth, update, observe, predict, plan, task_observers = bind()
             for observe_task in task_observers:
                 observe_task(truth.task)
             if predict is not None and estimate is not None:

@@ -286,16 +286,25 @@ PASSIVE_CALLS = 25
 
 def _guard(target: Any, method: str, objects: Mapping[str, Any]) -> None:
     original = getattr(target, method)
+    own = method in vars(target)  # an instance attribute was there before the guard
     cls = type(target)
-    left = [PASSIVE_CALLS]
+    left = PASSIVE_CALLS
 
     def guarded(*args: Any, **kwargs: Any) -> Any:
+        nonlocal left
         result = original(*args, **kwargs)
-        if left[0] > 0:  # the scheduler may hold this wrapper: it then only passes through
-            left[0] -= 1
+        if left > 0:  # the scheduler may hold this wrapper: it then only passes through
+            left -= 1
             problem = _contract_problem(cls, method, (args, kwargs), result, objects)
             if problem:
                 raise _fail(cls, f"breaks the contract rule of {method}(): {method}() {problem}")
+            if left == 0 and vars(target).get(method) is guarded:
+                # checks done: step out of the way (the scheduler looks methods up again
+                # at control steps, so the rest of the episode calls the method directly)
+                if own:
+                    setattr(target, method, original)
+                else:
+                    delattr(target, method)
         return result
 
     setattr(target, method, guarded)

@@ -67,6 +67,7 @@ _BISECT_ITERS = 20
 # tests switch the skipping off to compare with stepping every time
 _FAR_MARGIN = 0.05  # m
 _SKIP_FAR_STEPS = True
+_NOISE_BLOCK = 256  # readings' noise drawn at once (measure)
 
 # REFERENCE A (2014 code)
 _DESTINATIONS = [[30.0, 20.0], [76.7, 10.0], [70.0, 43.3], [83.3, 76.7], [6.7, 86.7]]
@@ -359,6 +360,8 @@ class FieldSimulator(Simulator):
         tr = participant.traits
         self._noise_sd = math.sqrt(self._trait(tr, "fix_noise_var"))
         self._sensor_rng = sensor_rng
+        self._noise: list[list[float]] = []  # scaled noise drawn ahead (measure)
+        self._noise_next = 0
         self._timeline = _Timeline(
             self._pieces,
             speed=self._trait(tr, "walking_speed"),
@@ -449,6 +452,7 @@ class FieldSimulator(Simulator):
             # positions are set directly, so pymunk must not integrate velocities on top
             self._space.step(max(step_dt, 1e-6))
         clearance = distance - self.params.robot_radius
+        self._human_xy = (hx, hy)
         c_h = touching[_HUMAN] > 0
         c_o = touching[_OBSTACLE] > 0
         self._truth = Truth(
@@ -473,8 +477,19 @@ class FieldSimulator(Simulator):
         return self._truth
 
     def measure(self) -> np.ndarray:
-        """Human position plus N(0, fix_noise_var I) noise drawn from ``sensor_rng``."""
-        return self._truth.human + self._noise_sd * self._sensor_rng.standard_normal(2)
+        """Human position plus N(0, fix_noise_var I) noise drawn from ``sensor_rng``.
+
+        The noise is drawn :data:`_NOISE_BLOCK` readings at a time: ``sensor_rng`` (this
+        simulator's own stream) gives the same numbers in the same order as two at a time.
+        """
+        j = self._noise_next
+        if j == len(self._noise):
+            block = self._noise_sd * self._sensor_rng.standard_normal((_NOISE_BLOCK, 2))
+            self._noise, j = block.tolist(), 0
+        self._noise_next = j + 1
+        nx, ny = self._noise[j]
+        hx, hy = self._human_xy
+        return np.array([hx + nx, hy + ny])
 
     def idle_action(self) -> Action:
         """Zero acceleration and zero turn rate."""
@@ -532,7 +547,7 @@ class FieldSimulator(Simulator):
 
     def __getstate__(self) -> dict[str, Any]:
         skip = {"_space", "_scene", "_human_body", "_robot_body", "_truth", "_timeline"}
-        skip.add("_sensor_rng")
+        skip.update(("_sensor_rng", "_noise"))
         state = {k: v for k, v in self.__dict__.items() if k not in skip}
         state["_space"] = state["_scene"] = None
         return state

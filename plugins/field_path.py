@@ -250,7 +250,10 @@ class _Timeline:
         self.end_point = _piece_point(last, 0.0 if isinstance(last, _Pause) else last.length)
 
     def turning(self, t: float) -> bool:
-        return any(a - _EPS <= t <= b + _EPS for a, b in self.turn_intervals)
+        for a, b in self.turn_intervals:
+            if a - _EPS <= t <= b + _EPS:
+                return True
+        return False
 
     def state(self, t: float) -> tuple[float, float, float, float, int]:
         """Position (x, y), velocity (vx, vy) and leg index at time ``t``."""
