@@ -175,7 +175,7 @@ class _Named:
     general path, which gives the same rows.
     """
 
-    __slots__ = ("rows", "_keys", "_buffers")
+    __slots__ = ("_buffers", "_keys", "rows")
 
     def __init__(self) -> None:
         self.rows: dict[str, _Rows] = {}
@@ -185,7 +185,7 @@ class _Named:
     def put(self, values: Mapping[str, Any], i: int, capacity: int) -> None:
         keys = tuple(values)
         if keys == self._keys:
-            for data, value in zip(self._buffers, values.values()):
+            for data, value in zip(self._buffers, values.values(), strict=True):
                 if value is None:  # a NaN row, remembered as missing: the general path
                     break
                 data[i] = value

@@ -95,11 +95,11 @@ def run_episode(
     the readings whose latency has passed to the estimator (and the estimate to the
     predictor's ``observe``); if a control step is due, give the task state to the
     components that override ``observe_task``, then predict and plan; step the simulator
-    with the current action. The components' methods are looked up at the start and again
-    at every control step (a method replaced on an instance takes effect from there). The world the other components are reset with carries the
+    with the current action. The world the other components are reset with carries the
     schedule (``World.timing``). Until the first prediction exists (when the condition has a
     predictor), the simulator's idle action is applied. ``on_start`` is called with the
-    world once every component is reset.
+    world once every component is reset. The components' methods are looked up at the start
+    and again at every control step (a method replaced on an instance takes effect there).
     """
     world = simulator.reset(rng=streams.world, sensor_rng=streams.sensor, participant=participant)
     world = dataclasses.replace(world, timing=schedule.timing(simulator.dt))

@@ -67,6 +67,7 @@ _BISECT_ITERS = 20
 # tests switch the skipping off to compare with stepping every time
 _FAR_MARGIN = 0.05  # m
 _SKIP_FAR_STEPS = True
+_REACH = 1.0  # m: the nearest-obstacle query first looks this far beyond the last distance
 _NOISE_BLOCK = 256  # readings' noise drawn at once (measure)
 
 # REFERENCE A (2014 code)
@@ -372,9 +373,20 @@ class FieldSimulator(Simulator):
             turn_window=p.turn_window,
         )
         self._build_space()
+        self._limits = (  # read at every step
+            p.accel_min,
+            p.accel_max,
+            p.turn_rate_min,
+            p.turn_rate_max,
+            p.max_speed,
+            p.dt,
+            p.robot_radius,
+            p.stop_at_contact,
+        )
         self._k = 0
         x, y, th, v = (float(q) for q in p.robot_start)
         self._robot = [x, y, th, v]
+        self._obstacle_distance = math.inf
         self._place(0.0)
         return World(
             robot_type="unicycle",
@@ -437,7 +449,8 @@ class FieldSimulator(Simulator):
         t = self._k * self.params.dt
         hx, hy, hvx, hvy, leg = self._timeline.state(t)
         rx, ry = self._robot[0], self._robot[1]
-        distance = self._scene.distance(rx, ry)
+        # the nearest obstacle is at most a step farther than it was (a guess for speed)
+        distance = self._scene.distance(rx, ry, max(self._obstacle_distance, 0.0) + _REACH)
         self._obstacle_distance = distance
         touching = self._touching
         if not (
@@ -455,18 +468,20 @@ class FieldSimulator(Simulator):
         self._human_xy = (hx, hy)
         c_h = touching[_HUMAN] > 0
         c_o = touching[_OBSTACLE] > 0
+        timeline = self._timeline
+        # Truth(t, human, robot, collision, done, extra), positional: once a step
         self._truth = Truth(
-            t=t,
-            human=np.array([hx, hy]),
-            robot=np.array(self._robot),
-            collision=c_h or c_o,
-            done=t >= self._timeline.t_end - _EPS,
-            extra={
+            t,
+            np.array([hx, hy]),
+            np.array(self._robot),
+            c_h or c_o,
+            t >= timeline.t_end - _EPS,
+            {
                 "human_velocity": np.array([hvx, hvy]),
                 "leg": float(leg),
-                "turning": float(self._timeline.turning(t)),
-                "contact_human": float(c_h),
-                "contact_obstacle": float(c_o),
+                "turning": 1.0 if timeline.turning(t) else 0.0,
+                "contact_human": 1.0 if c_h else 0.0,
+                "contact_obstacle": 1.0 if c_o else 0.0,
                 "contact_onsets": float(self._onsets),
                 "obstacle_clearance": clearance,
             },
@@ -497,23 +512,22 @@ class FieldSimulator(Simulator):
 
     def step(self, action: Action) -> None:
         """Apply ``action = [a, w]`` for one step (eq. 5a-5c), clipped to the bounds."""
-        p = self.params
         u = np.asarray(action.u, dtype=float)
         a, w = u.tolist() if u.shape == (2,) else (math.nan, math.nan)
         if not (math.isfinite(a) and math.isfinite(w)):
             raise ValueError(f"field: action must be 2 finite numbers [a, w], got {action.u!r}")
-        a = min(max(a, p.accel_min), p.accel_max)  # eq. (6e)
-        w = min(max(w, p.turn_rate_min), p.turn_rate_max)  # eq. (6f)
+        a_lo, a_hi, w_lo, w_hi, v_max, dt, r, stop = self._limits
+        a = min(max(a, a_lo), a_hi)  # eq. (6e)
+        w = min(max(w, w_lo), w_hi)  # eq. (6f)
         x, y, th, v = self._robot
-        dt = p.dt
         nx = x + v * math.cos(th) * dt  # eq. (5a)
         ny = y + v * math.sin(th) * dt
-        nv = min(max(v + a * dt, 0.0), p.max_speed)  # eq. (5b), v >= 0
+        nv = min(max(v + a * dt, 0.0), v_max)  # eq. (5b), v >= 0
         nth = th + w * dt  # eq. (5c)
         # every point of the move is within its length of the start, whose distance to the
         # nearest obstacle _place measured: with a margin, no point of it can touch one
-        clear = self._obstacle_distance - math.hypot(nx - x, ny - y) > p.robot_radius + 1e-6
-        if p.stop_at_contact and v > 0 and not clear:
+        clear = self._obstacle_distance - math.hypot(nx - x, ny - y) > r + 1e-6
+        if stop and v > 0 and not clear:
             frac = self._free_fraction(x, y, nx, ny)
             if frac < 1.0:
                 nx, ny = x + frac * (nx - x), y + frac * (ny - y)

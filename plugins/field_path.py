@@ -250,7 +250,7 @@ class _Timeline:
         self.end_point = _piece_point(last, 0.0 if isinstance(last, _Pause) else last.length)
 
     def turning(self, t: float) -> bool:
-        for a, b in self.turn_intervals:
+        for a, b in self.turn_intervals:  # noqa: SIM110 - called every step, any() is slower
             if a - _EPS <= t <= b + _EPS:
                 return True
         return False

@@ -94,14 +94,23 @@ class _Scene:
         self._discs = [_bounding_disc(shape) for shape in self.owner]
         self._query = lib.cpSpacePointQueryNearest
         self._cp_space = self.space._space
+        self._cp_filter = ffi.new("cpShapeFilter *", tuple(self.filter))[0]
         self._info = ffi.new("cpPointQueryInfo *")
 
-    def distance(self, x: float, y: float) -> float:
+    def distance(self, x: float, y: float, within: float = math.inf) -> float:
         """Distance from (x, y) to the nearest obstacle shape (negative inside one; inf when
-        there are none), as ``space.point_query_nearest((x, y), inf, filter).distance``."""
-        if not self._query(self._cp_space, (x, y), math.inf, self.filter, self._info):
-            return math.inf
-        return self._info.distance
+        there are none), as ``space.point_query_nearest((x, y), inf, filter).distance``.
+
+        ``within`` is a guess of the range, only for speed: pymunk then looks at the shapes
+        in range only; when none is nearer than ``within`` the query is repeated unbounded.
+        The nearest shape in range is the nearest of all, so the distance is the same.
+        """
+        query, space, info = self._query, self._cp_space, self._info
+        if query(space, (x, y), within, self._cp_filter, info):
+            return info.distance
+        if within != math.inf and query(space, (x, y), math.inf, self._cp_filter, info):
+            return info.distance
+        return math.inf
 
     def hit(self, x: float, y: float, within: float) -> Any:
         """The nearest obstacle shape within ``within`` of (x, y), or None (as pymunk's
