@@ -176,3 +176,81 @@ def test_recorder_fills_absent_samples_with_nan():
     np.testing.assert_array_equal(out.extra["b"], [np.nan, 10.0, 20.0, 30.0])
     np.testing.assert_array_equal(out.reading_z[:, 0], [np.nan, 1.0, 2.0, np.nan])
     assert out.pred_mean is None and out.est_mode_probs is None
+
+
+def test_recorder_fast_path_gives_the_general_rows():
+    # keys in a steady order (the fast path), then None, a new key, a missing key and a
+    # reordering: every row as the rule says (NaN where absent or None)
+    from hristudy.core.record import Recorder
+    from hristudy.core.types import Truth, World
+
+    steps = [
+        {"a": 0.0, "v": np.array([0.0, 1.0])},
+        {"a": 1.0, "v": np.array([1.0, 2.0])},
+        {"a": 2.0, "v": np.array([2.0, 3.0])},
+        {"a": None, "v": np.array([3.0, 4.0])},
+        {"a": 4.0, "v": np.array([4.0, 5.0]), "b": 40.0},
+        {"a": 5.0, "v": np.array([5.0, 6.0]), "b": 50.0},
+        {"a": 6.0, "b": 60.0},
+        {"b": 70.0, "v": np.array([7.0, 8.0]), "a": 7.0},
+        {"b": 80.0, "v": None, "a": 8.0},
+        {"b": 90.0, "v": np.array([9.0, 10.0]), "a": 9.0},
+    ]
+    rec = Recorder(steps=len(steps), readings=1, controls=1)
+    z = np.zeros(2)
+    for i, extra in enumerate(steps):
+        rec.add_truth(Truth(0.1 * i, z + i, z - i, extra=extra))
+    out = rec.finish(World("point2d", 0.1, np.zeros((2, 2))), Participant(0))
+    nan = np.nan
+    np.testing.assert_array_equal(out.extra["a"], [0, 1, 2, nan, 4, 5, 6, 7, 8, 9])
+    np.testing.assert_array_equal(out.extra["b"], [nan] * 4 + [40, 50, 60, 70, 80, 90])
+    v = np.array([[i, i + 1.0] for i in range(10)])
+    v[[6, 8]] = nan
+    np.testing.assert_array_equal(out.extra["v"], v)
+    np.testing.assert_array_equal(out.human[:, 0], np.arange(10.0))
+    np.testing.assert_array_equal(out.robot[:, 1], -np.arange(10.0))
+
+
+def test_passive_checks_step_out_after_their_calls():
+    from hristudy.core.testing import PASSIVE_CALLS, ConformanceError, passive_checks
+
+    sim = Walker(length=100.0)
+    parts = {"estimator": ToyKalman(), "predictor": ToyExtrapolate(), "planner": Follow()}
+    with passive_checks({"simulator": sim, **parts}):
+        run_episode(
+            sim,
+            parts["estimator"],
+            parts["predictor"],
+            parts["planner"],
+            Schedule(sensor_rate=20, control_rate=20, max_time=2 * PASSIVE_CALLS * 0.05),
+            Participant(0, {"speed": 1.0, "noise": 0.1}),
+            _streams(),
+        )
+        # every method called more than PASSIVE_CALLS times is the class's again
+        for obj, method in ((sim, "step"), (sim, "truth"), (parts["planner"], "plan")):
+            assert method not in vars(obj)
+        assert "reset" in vars(sim)  # called once: still guarded
+    assert "reset" not in vars(sim)
+
+    # a broken output within the checked calls is still caught
+    class Broken(Follow):
+        calls = 0
+
+        def plan(self, t, robot, prediction, estimate):
+            Broken.calls += 1
+            action = super().plan(t, robot, prediction, estimate)
+            if Broken.calls == PASSIVE_CALLS:
+                action.u[0] = np.nan
+            return action
+
+    planner = Broken()
+    with pytest.raises(ConformanceError, match="plan"), passive_checks({"planner": planner}):
+        run_episode(
+            Walker(length=100.0),
+            ToyKalman(),
+            ToyExtrapolate(),
+            planner,
+            Schedule(sensor_rate=20, control_rate=20, max_time=5.0),
+            Participant(0, {"speed": 1.0, "noise": 0.1}),
+            _streams(),
+        )

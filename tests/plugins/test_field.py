@@ -358,3 +358,74 @@ class _Steer(Planner):
 @parametrize_with_checks([FieldSimulator], partners={"planner": _Steer})
 def test_conformance(check):
     check()
+
+
+def _weaving_episode(sim, monkeypatch, shortcuts: bool, seed: int):
+    """Truths and readings of an episode in which the robot heads in turn for the circle
+    and for the human (with random swerves), so contacts with both begin and end."""
+    monkeypatch.setattr(field, "_SKIP_FAR_STEPS", shortcuts)
+    _reset(sim, seed=seed)
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(1500):
+        tr = sim.truth()
+        out.append((tr, sim.measure()))
+        if tr.done:
+            break
+        target = CIRCLE if (k // 80) % 2 == 0 else tr.human
+        d = target - tr.robot[:2]
+        heading = math.atan2(d[1], d[0]) + rng.normal(0, 0.3)
+        err = (heading - tr.robot[2] + math.pi) % (2 * math.pi) - math.pi
+        sim.step(Action(np.array([1.0 if tr.robot[3] < 2.0 else 0.0, 4.0 * err])))
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_skipped_pymunk_steps_change_nothing(monkeypatch, seed):
+    # the reference steps pymunk every time
+    params = {
+        "robot_start": [60.0, 9.0, 0.0, 1.0],
+        "human_start": [62.0, 6.0],
+        "turn_rate_min": -4.0,
+        "turn_rate_max": 4.0,
+    }
+    fast = _weaving_episode(FieldSimulator(**params), monkeypatch, True, seed)
+    ref = _weaving_episode(FieldSimulator(**params), monkeypatch, False, seed)
+    assert len(fast) == len(ref)
+    onsets = ref[-1][0].extra["contact_onsets"]
+    kinds = [sum(tr.extra[f"contact_{c}"] for tr, _ in ref) for c in ("human", "obstacle")]
+    assert onsets >= 2 and min(kinds) > 0  # the case is not trivial
+    for (a, za), (b, zb) in zip(fast, ref, strict=True):
+        assert a.t == b.t and a.collision == b.collision and a.done == b.done
+        assert np.array_equal(a.human, b.human) and np.array_equal(a.robot, b.robot)
+        assert np.array_equal(za, zb)
+        assert a.extra.keys() == b.extra.keys()
+        for k in a.extra:
+            assert np.array_equal(a.extra[k], b.extra[k]), k
+
+
+def test_scene_queries_agree_with_pymunk():
+    # independent check: pymunk's public point_query_nearest on points all over the field,
+    # inside obstacles and close to their surfaces
+    scene = field._Scene(FieldSimulator().params.obstacles)
+    rng = np.random.default_rng(7)
+    pts = np.vstack([rng.uniform(-5, 105, (3000, 2)), rng.normal([73.3, 13.3], 3.5, (500, 2))])
+    pts = np.vstack([pts, rng.normal([100.0, 33.0], 20.0, (500, 2))])
+    for x, y in pts.tolist():
+        info = scene.space.point_query_nearest((x, y), math.inf, scene.filter)
+        assert scene.distance(x, y) == info.distance
+        for guess in (0.0, 0.5, 5.0):
+            assert scene.distance(x, y, guess) == info.distance
+        for within in (0.3, 1.0):
+            hit = scene.space.point_query_nearest((x, y), within, scene.filter)
+            assert scene.hit(x, y, within) == (hit.shape if hit is not None else None)
+    assert field._Scene([]).distance(1.0, 2.0) == math.inf
+
+
+def test_noise_drawn_in_blocks_is_the_stream_two_at_a_time():
+    sim = FieldSimulator()
+    _reset(sim, {"fix_noise_var": 2.0}, seed=3)
+    rng = np.random.default_rng(103)  # the sensor stream _reset gives
+    for _ in range(600):  # more than one block
+        z = sim.measure()
+        assert np.array_equal(z, sim.truth().human + math.sqrt(2.0) * rng.standard_normal(2))
