@@ -11,7 +11,13 @@ planner uses, DAQP or OSQP, with its wrapper): on a machine shared with
 other jobs the wall-clock rates move with their load (the two halves of a side-by-side run
 do not see the same load), the CPU time much less.
 
-Run: ``.venv/bin/python bench/bench_study.py [participants] [--baseline REV]``.
+``--split`` instead runs this checkout once on 1 worker and prints the CPU seconds spent in
+each component's per-step method (``Simulator.step``, ``Estimator.update``,
+``Predictor.predict``, ``Planner.plan``; nested calls, e.g. the QP solves inside a plan,
+are listed separately and also counted in their caller) and the rest (scheduler, recording,
+storing, start-up).
+
+Run: ``.venv/bin/python bench/bench_study.py [participants] [--baseline REV | --split]``.
 """
 
 from __future__ import annotations
@@ -102,6 +108,54 @@ def _qp_clock():
         QPSolver.solve = original
 
 
+def split(participants: int, study: Path) -> None:
+    """Print the CPU seconds of each component class's per-step method (module docstring)."""
+    from hristudy.core.executor import ExecutorConfig, session_components
+    from hristudy.core.run import run_study
+    from hristudy.core.study.resolve import resolve_study
+    from hristudy.plugins.mpc.qp import QPSolver
+
+    plan = resolve_study(
+        study.read_text(), source=study, overrides={"participants.count": participants}
+    )
+    totals: dict[str, float] = {}
+    patched = []
+
+    def timed(owner: type, name: str, label: str) -> None:
+        original = owner.__dict__[name]
+
+        def wrapper(*args, **kwargs):
+            start = time.thread_time()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                totals[label] = totals.get(label, 0.0) + time.thread_time() - start
+
+        setattr(owner, name, wrapper)
+        patched.append((owner, name, original))
+
+    for cls in session_components(plan.sessions, plan.plugins):
+        for name in ("step", "update", "predict", "plan"):
+            owner = next((c for c in cls.__mro__ if name in c.__dict__), None)
+            done = any(o is owner and n == name for o, n, _ in patched)
+            if owner is not None and owner.__module__.startswith("hristudy.plugins") and not done:
+                timed(owner, name, f"{cls.__name__}.{name}")
+    timed(QPSolver, "solve", "QPSolver.solve (inside plan)")
+    try:
+        with tempfile.TemporaryDirectory() as out:
+            cpu = time.process_time()
+            run_study(plan, Path(out) / "run", executor=ExecutorConfig(workers=1))
+            cpu = time.process_time() - cpu
+    finally:
+        for owner, name, original in patched:
+            setattr(owner, name, original)
+    print(f"accompany, {len(plan.sessions)} sessions, 1 worker: {cpu:.2f} CPU s")
+    for label, seconds in sorted(totals.items(), key=lambda kv: -kv[1]):
+        print(f"  {label:<40} {seconds:6.2f} CPU s")
+    outer = sum(v for k, v in totals.items() if "inside" not in k)
+    print(f"  {'rest (scheduler, recording, storing)':<40} {cpu - outer:6.2f} CPU s")
+
+
 def baseline(rev: str, participants: int) -> list[float]:
     """Measure revision ``rev`` in a subprocess; return its two rates."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -129,9 +183,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("participants", nargs="?", type=int, default=2)
     ap.add_argument("--baseline", help="git revision to measure side by side")
+    ap.add_argument("--split", action="store_true", help="CPU per component method")
     ap.add_argument("--inner", help=argparse.SUPPRESS)
     args = ap.parse_args()
     study = Path(__file__).resolve().parents[1] / "studies" / "accompany.toml"
+    if args.split:
+        split(args.participants, study)
+        return
     if args.inner is not None:  # the baseline subprocess
         rates = measure(args.participants, study, args.inner)
         print(" ".join(f"{r:.6g}" for r in rates))
