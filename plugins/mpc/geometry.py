@@ -28,6 +28,11 @@ import numpy as np
 
 from hristudy.core.types import Ball, Polygon, Sector
 
+try:  # the ufunc np.clip calls, without np.clip's Python wrapper (same results, less overhead)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    from numpy.core.umath import clip as _clip
+
 __all__ = ["Shapes", "separation", "support"]
 
 TWO_PI = 2.0 * np.pi
@@ -152,6 +157,30 @@ class _Prepared:
             c.reshape(len(j), 1, 2), r.reshape(len(j), 1), st.reshape(len(j), 1),
             sp.reshape(len(j), 1),
         )  # fmt: skip
+        # both edges at once (edge, point, sector, segment, xy) for the fused edge projections
+        self.d12 = np.stack([self.d1, self.d2])[:, None]  # (2, 1, ks, 1, 2)
+        self.den12 = np.stack([self.den1, self.den2])[:, None]  # (2, 1, ks, 1)
+        self.all_convex = bool(self.convex.all())
+        # support constants: centre as (xy, ks, 1) to multiply the stacked (cos, sin)
+        self.c_t = np.ascontiguousarray(c.T[:, :, None])  # (2, ks, 1)
+        self._pairs: dict[int, np.ndarray] = {}
+        # ball and sector rows as slices where they are contiguous (cheaper assembly)
+        self.ball_rows = _as_slice(self.ball)
+        self.sector_rows = _as_slice(self.sector)
+
+    def pairs(self, m: int) -> np.ndarray:
+        """``arange(ks m)``, cached per ``m``."""
+        out = self._pairs.get(m)
+        if out is None:
+            out = self._pairs[m] = np.arange(len(self.sector) * m)
+        return out
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` as a slice when it is a non-empty run of consecutive integers."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
 
 
 def _sector_support(center, radius, start, span, phi):
@@ -251,12 +280,12 @@ def separation(
         gap = np.zeros((k, m))
         ok = np.zeros((k, m), bool)
         if len(prep.ball):
-            j = prep.ball
+            j = prep.ball_rows
             normal[j], offset[j], gap[j], ok[j] = _ball_form(
                 prep.ball_center, prep.ball_radius, a, b
             )
         if len(prep.sector):
-            j = prep.sector
+            j = prep.sector_rows
             normal[j], offset[j], gap[j], ok[j] = _closed_form(prep, a, b)
     if not ok.all():
         j = np.flatnonzero(~ok.all(axis=1))  # obstacles with a pair left to search
@@ -275,18 +304,31 @@ def _ball_form(center: np.ndarray, radius: np.ndarray, a: np.ndarray, b: np.ndar
     The segment lies on the far side of the tangent line at its point ``q`` closest to the
     centre ``c`` (projection onto a convex set), so ``n = (q - c)/|q - c|`` separates with
     ``gap = |q - c| - r``; pairs with ``q = c`` (segment through the centre) are left to the
-    search (``ok`` False).
+    search (``ok`` False). ``b is a`` (points): ``q = a``, the projection's exact result
+    for a zero-length segment when no coordinate is zero (``a + 0 t`` is ``a``).
     """
     c = center[:, None, :]
-    q = _proj(c, a[None], b[None])
+    if b is a and (a != 0.0).all():
+        q = a[None]
+    else:
+        q = _proj(c, a[None], b[None])
     rel = q - c
-    d = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
+    sq = rel * rel
+    d = np.add(sq[..., 0], sq[..., 1])
+    np.sqrt(d, out=d)
     ok = d > 1e-9
-    normal = rel / np.where(ok, d, 1.0)[..., None]
-    normal[~ok] = (1.0, 0.0)
-    offset = np.einsum("kmi,ki->km", normal, center) + radius[:, None]
-    gap = np.minimum(np.einsum("kmi,mi->km", normal, a), np.einsum("kmi,mi->km", normal, b))
-    return normal, offset, gap - offset, ok
+    if ok.all():  # no pair on a centre: the masks select nothing
+        normal = rel / d[..., None]
+    else:
+        normal = rel / np.where(ok, d, 1.0)[..., None]
+        normal[~ok] = (1.0, 0.0)
+    offset = np.einsum("kmi,ki->km", normal, center)
+    offset += radius[:, None]
+    gap = np.einsum("kmi,mi->km", normal, a)
+    if b is not a:
+        np.minimum(gap, np.einsum("kmi,mi->km", normal, b), out=gap)
+    gap -= offset
+    return normal, offset, gap, ok
 
 
 def _proj(p, s0, s1):
@@ -296,7 +338,7 @@ def _proj(p, s0, s1):
     e = p - s0
     den = np.maximum(dx * dx + dy * dy, 1e-300)
     t = (e[..., 0] * dx + e[..., 1] * dy) / den
-    np.clip(t, 0.0, 1.0, out=t)
+    _clip(t, 0.0, 1.0, out=t)
     return s0 + t[..., None] * d
 
 
@@ -307,53 +349,108 @@ def _closed_form(prep: _Prepared, a: np.ndarray, b: np.ndarray):
     against the sector (its arc, or one of its two edges), a vertex of the sector (centre,
     edge ends) against the segment, and the segment point closest to the centre against the
     arc. All ten candidate pairs of all (sector, segment) pairs are evaluated in one array.
+
+    Written for few numpy calls (each costs far more than its arithmetic at these sizes):
+    x and y products in one call, both edges at once, buffers filled in place. Every element
+    goes through the same operations in the same order as the plain per-candidate code
+    (``tests/plugins/test_mpc_fast_paths.py`` compares them), so the results are identical.
     """
     ks, m = len(prep.sector), len(a)
     c, r = prep.c, prep.r
-    A, B = a[None], b[None]  # (1, m, 2)
-    # the segment's points closest to the sector's vertices (centre, edge ends): (3, ks, m, 2)
-    d_ab = B - A
-    dx, dy = d_ab[..., 0], d_ab[..., 1]
-    den = np.maximum(dx * dx + dy * dy, 1e-300)
-    e = prep.verts - A
-    t = (e[..., 0] * dx + e[..., 1] * dy) / den
-    np.clip(t, 0.0, 1.0, out=t)
-    SV = A + t[..., None] * d_ab
-    # candidates on the sector for the points A, B and SV[0] (arc or edge 1; edge 1; edge 2)
-    P = np.empty((3, ks, m, 2))
-    P[0], P[1], P[2] = A, B, SV[0]
+    # W = (A, B, SV): the segment's end points, then its points closest to the sector's
+    # vertices (centre, edge ends); P = W[:3] = (A, B, SV[0]) are the points matched against
+    # the sector
+    W = np.empty((5, ks, m, 2))
+    W[0] = a
+    SV = W[2:]
+    points = b is a and (a != 0.0).all()
+    if points:  # zero-length segments: SV = a + 0 t = a exactly (no coordinate is zero)
+        W[1:] = a
+    else:
+        W[1] = b
+        d_ab = b - a
+        sq = d_ab * d_ab
+        den = np.add(sq[:, 0], sq[:, 1])
+        np.maximum(den, 1e-300, out=den)
+        pe = prep.verts - a
+        pe *= d_ab
+        t = np.add(pe[..., 0], pe[..., 1])
+        t /= den
+        _clip(t, 0.0, 1.0, out=t)
+        np.multiply(t[..., None], d_ab, out=SV)
+        np.add(a, SV, out=SV)
+    P = W[:3]
     v = P - c
     vx, vy = v[..., 0], v[..., 1]
     dist = np.hypot(vx, vy)
-    arc = c + r * v / np.maximum(dist, 1e-300)[..., None]
-    in_arc = np.mod(np.arctan2(vy, vx) - prep.start, TWO_PI) <= prep.span
-    Q = np.empty((3, 3, ks, m, 2))  # (candidate kind, point, ...)
-    t1 = (vx * prep.d1[..., 0] + vy * prep.d1[..., 1]) / prep.den1
-    np.clip(t1, 0.0, 1.0, out=t1)
-    np.add(c, t1[..., None] * prep.d1, out=Q[1])
-    t2 = (vx * prep.d2[..., 0] + vy * prep.d2[..., 1]) / prep.den2
-    np.clip(t2, 0.0, 1.0, out=t2)
-    np.add(c, t2[..., None] * prep.d2, out=Q[2])
+    arc = r * v
+    arc /= np.maximum(dist, 1e-300)[..., None]
+    arc += c
+    ang = np.arctan2(vy, vx)
+    ang -= prep.start
+    in_arc = np.mod(ang, TWO_PI) <= prep.span
+    # Q[kind, point]: the sector's candidate for each point (arc or edge 1; edge 1; edge 2)
+    Q = np.empty((3, 3, ks, m, 2))
+    pv = v[None] * prep.d12  # (edge, point, ks, m, 2)
+    t12 = np.add(pv[..., 0], pv[..., 1])
+    t12 /= prep.den12
+    _clip(t12, 0.0, 1.0, out=t12)
+    np.multiply(t12[..., None], prep.d12, out=Q[1:])
+    np.add(c, Q[1:], out=Q[1:])
     Q[0] = Q[1]
     np.copyto(Q[0], arc, where=in_arc[..., None])
-    # differences of the ten pairs, in the order the argmin breaks ties by
+    # differences of the ten pairs, in the order the argmin breaks ties by: A against the
+    # three kinds, B against them, SV against the vertices, SV[0] against the arc/edge 1
     D = np.empty((10, ks, m, 2))
-    np.subtract(A, Q[:, 0], out=D[0:3])
-    np.subtract(B, Q[:, 1], out=D[3:6])
+    np.subtract(W[:2, None], Q[:, :2].swapaxes(0, 1), out=D[:6].reshape(2, 3, ks, m, 2))
     np.subtract(SV, prep.verts, out=D[6:9])
     np.subtract(SV[0], Q[0, 2], out=D[9])
     d = np.hypot(D[..., 0], D[..., 1])
-    best = np.argmin(d, axis=0).ravel()
-    pair = np.arange(ks * m)
-    db = d.reshape(10, -1)[best, pair].reshape(ks, m)
-    normal = D.reshape(10, -1, 2)[best, pair].reshape(ks, m, 2)
+    best = d.argmin(axis=0).ravel()
+    best *= ks * m
+    best += prep.pairs(m)
+    db = d.ravel().take(best).reshape(ks, m)
+    normal = D.reshape(-1, 2).take(best, axis=0).reshape(ks, m, 2)
     normal /= np.maximum(db, 1e-300)[..., None]
-    nx, ny = normal[..., 0], normal[..., 1]
-    offset = _sector_support(*prep.support_args, np.arctan2(ny, nx))
-    gap = np.minimum(nx * a[:, 0] + ny * a[:, 1], nx * b[:, 0] + ny * b[:, 1]) - offset
+    offset = _sector_support_prep(prep, np.arctan2(normal[..., 1], normal[..., 0]))
+    s = W[:2] * normal
+    s2 = np.add(s[..., 0], s[..., 1])  # n . a, n . b
+    gap = np.minimum(s2[0], s2[1])
+    gap -= offset
     # certified: disjoint, convex, and the half-plane's gap equals the candidate distance
-    ok = (db > 1e-9) & prep.convex & (np.abs(gap - db) <= 1e-7 * (1.0 + db))
+    err = gap - db
+    np.abs(err, out=err)
+    tol = db + 1.0
+    tol *= 1e-7
+    ok = err <= tol
+    ok &= db > 1e-9
+    if not prep.all_convex:
+        ok &= prep.convex
     return normal, offset, gap, ok
+
+
+def _sector_support_prep(prep: _Prepared, phi: np.ndarray) -> np.ndarray:
+    """:func:`_sector_support` of the prepared sectors, ``phi`` shape (ks, m); same values.
+
+    The two edge cosines come from one ``np.cos`` call on a buffer holding both arguments,
+    the centre's two terms from one product with the stacked ``(cos, sin)``.
+    """
+    _, r, start, span = prep.support_args
+    rel2 = np.empty((2, *phi.shape))
+    np.mod(phi - start, TWO_PI, out=rel2[0])
+    np.subtract(rel2[0], span, out=rel2[1])
+    cs = np.cos(rel2)
+    arc = np.maximum(cs[0], cs[1])
+    np.maximum(arc, 0.0, out=arc)
+    np.copyto(arc, 1.0, where=rel2[0] <= span)  # inside: 1; else 0 = the centre
+    trig = np.empty((2, *phi.shape))
+    np.cos(phi, out=trig[0])
+    np.sin(phi, out=trig[1])
+    trig *= prep.c_t
+    out = np.add(trig[0], trig[1])
+    arc *= r
+    out += arc
+    return out
 
 
 def _search(

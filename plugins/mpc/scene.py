@@ -139,10 +139,16 @@ def label_indices(estimate: Estimate, *names: str) -> list[int]:
     return [labels.index(name) for name in names]
 
 
+_DEFAULT_LABELS = ("x", "vx", "y", "vy")
+
+
 def _estimate_state(estimate: Estimate | None) -> tuple[np.ndarray, np.ndarray] | None:
     if estimate is None:
         return None
     m = np.asarray(estimate.mean, float)
+    default = estimate.labels == _DEFAULT_LABELS or not estimate.labels
+    if default and m.ndim == 1 and len(m) >= 4:
+        return m[0:4:2], m[1:4:2]  # x, y and vx, vy of the default layout (read only)
     try:
         return m[label_indices(estimate, "x", "y")], m[label_indices(estimate, "vx", "vy")]
     except ValueError:
@@ -190,23 +196,41 @@ def human_reference(
     est = _estimate_state(estimate)
     if est is not None and estimate.t < times[0] - 1e-9:
         times = np.concatenate([[estimate.t], times])
-        mean = np.vstack([est[0], mean])
+        both = np.empty((len(mean) + 1, 2))  # np.vstack([est[0], mean])
+        both[0], both[1:] = est[0], mean
+        mean = both
     query = t + dt * np.arange(horizon + 1)
     if len(times) == 1:
         vel = est[1] if est is not None else np.zeros(2)
         pos = mean[0] + (query - times[0])[:, None] * vel
     else:
-        pos = np.column_stack([np.interp(query, times, mean[:, j]) for j in range(2)])
-        v_first = (mean[1] - mean[0]) / (times[1] - times[0])
-        v_last = (mean[-1] - mean[-2]) / (times[-1] - times[-2])
-        before, after = query < times[0], query > times[-1]
-        pos[before] = mean[0] + (query[before] - times[0])[:, None] * v_first
-        pos[after] = mean[-1] + (query[after] - times[-1])[:, None] * v_last
+        pos = np.empty((len(query), 2))  # np.column_stack of the two interpolations
+        pos[:, 0] = np.interp(query, times, mean[:, 0])
+        pos[:, 1] = np.interp(query, times, mean[:, 1])
+        # query rises with dt > 0: no stage before (after) the data iff the first (last)
+        # is not, and the masks below would select nothing
+        inside = dt > 0.0 and query[0] >= times[0] and query[-1] <= times[-1]
+        if not inside:
+            v_first = (mean[1] - mean[0]) / (times[1] - times[0])
+            v_last = (mean[-1] - mean[-2]) / (times[-1] - times[-2])
+            before, after = query < times[0], query > times[-1]
+            pos[before] = mean[0] + (query[before] - times[0])[:, None] * v_first
+            pos[after] = mean[-1] + (query[after] - times[-1])[:, None] * v_last
     if speed_from == "estimate" and est is not None:
         speeds = np.full(horizon + 1, float(np.hypot(*est[1])))
+    elif horizon >= 1:
+        # np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt: sqrt(dx^2 + dy^2), the two
+        # squares added in the order norm's reduction adds them
+        d = pos[1:] - pos[:-1]
+        d *= d
+        speeds = np.empty(len(d) + 1)
+        steps = speeds[1:]
+        np.add(d[:, 0], d[:, 1], out=steps)
+        np.sqrt(steps, out=steps)
+        steps /= dt
+        speeds[0] = steps[0]
     else:
-        steps = np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt
-        speeds = np.concatenate([steps[:1], steps]) if len(steps) else np.zeros(1)
+        speeds = np.zeros(1)
     return pos, speeds
 
 
