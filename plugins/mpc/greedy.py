@@ -26,6 +26,7 @@ the human speed." Concretely, at each control step:
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -42,6 +43,14 @@ __all__ = ["GreedyPlanner"]
 _N_TURN_CANDIDATES = 13
 _N_ACCEL_CANDIDATES = 5  # desired acceleration down to the hardest brake
 _N_HEADINGS = 72  # headings searched when no turn rate of this step is admissible
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float: NaN stays NaN, a tie takes the bound (as numpy's clip)."""
+    if x != x:
+        return x
+    x = x if x > lo else lo
+    return x if x < hi else hi
 
 
 class GreedyParams(ParamSchema):
@@ -83,9 +92,8 @@ class GreedyPlanner(Planner):
             (p.accel_min, p.accel_max), (-p.turn_rate_max, p.turn_rate_max),
             p.robot_radius, p.human_radius,
         )  # fmt: skip
-        self._shapes = Shapes.from_obstacles(())
-        self._convex = np.zeros(0, bool)
         self._subsets: dict[tuple[int, ...], Shapes] = {}
+        self._use(self._limits, Shapes.from_obstacles(()))
 
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Take the robot limits and obstacles of the world."""
@@ -94,10 +102,16 @@ class GreedyPlanner(Planner):
             world.info, (p.accel_min, p.accel_max), (-p.turn_rate_max, p.turn_rate_max),
             p.robot_radius, p.human_radius,
         )  # fmt: skip
-        self._shapes = Shapes.from_obstacles(world.obstacles)
-        span = self._shapes.span
+        self._use(self._limits, Shapes.from_obstacles(world.obstacles))
+
+    def _use(self, limits: Limits, shapes: Shapes) -> None:
+        """Take ``limits`` and the obstacles ``shapes``, with what the guard derives of them."""
+        self._limits, self._shapes = limits, shapes
+        span = shapes.span
         self._convex = (span <= np.pi + 1e-12) | (span >= 2 * np.pi - 1e-12)
         self._subsets = {}
+        self._grid = np.linspace(*limits.turn_rate, _N_TURN_CANDIDATES)  # turn candidates
+        self._polygons = np.arange(len(span), shapes.count)  # always kept by _near
 
     def plan(
         self,
@@ -109,7 +123,7 @@ class GreedyPlanner(Planner):
         """Return ``(a, w)`` for control time ``t``."""
         p, lim = self.params, self._limits
         dt = p.dt
-        x, y, th, v = (float(c) for c in robot[:4])
+        x, y, th, v = map(float, np.asarray(robot)[:4].tolist())
         p1 = np.array([x + v * np.cos(th) * dt, y + v * np.sin(th) * dt])
         if prediction is None or prediction.mean is None or len(prediction.mean) == 0:
             return Action(u=np.array([max(lim.accel[0], -v / dt), 0.0]), info={"guard": 1.0})
@@ -117,7 +131,7 @@ class GreedyPlanner(Planner):
         h1, v_h = human[1], float(speeds[1])
 
         to_h = h1 - p1
-        d = float(np.linalg.norm(to_h))
+        d = math.sqrt(float(to_h.dot(to_h)))  # np.linalg.norm of a vector, without its checks
         d_s = max(p.safety_distance, lim.robot_radius + lim.human_radius)
         d_c = max(p.comfort_distance, d_s)
         if d <= d_s:
@@ -126,11 +140,11 @@ class GreedyPlanner(Planner):
             v_des = v_h * (d - d_s) / (d_c - d_s)
         else:
             v_des = v_h + p.catchup_gain * (d - d_c)
-        a = float(np.clip((v_des - v) / dt, *lim.accel))
+        a = _clip(float((v_des - v) / dt), *lim.accel)
         a = max(a, -v / dt)
         heading = np.arctan2(to_h[1], to_h[0]) if d > 1e-9 else th
         err = (heading - th + np.pi) % (2 * np.pi) - np.pi
-        w = float(np.clip(err / dt, *lim.turn_rate))
+        w = _clip(float(err / dt), *lim.turn_rate)
 
         guard = 0.0
         if p.avoid_obstacles and self._shapes.count:
@@ -145,19 +159,25 @@ class GreedyPlanner(Planner):
         shapes = self._near(p1, look, margin)
         if shapes is None:  # every segment is provably clear of every obstacle
             return a, w, 0.0
-        cands = np.linspace(*lim.turn_rate, _N_TURN_CANDIDATES)
+        cands = self._grid  # np.linspace(*lim.turn_rate, _N_TURN_CANDIDATES)
         cands = np.concatenate([[w], cands[np.argsort(np.abs(cands - w), kind="stable")]])
         _, _, g1 = separation(shapes, p1[None])
         need = np.minimum(margin, g1[:, 0]) - 1e-9  # per obstacle: margin, or no closer
 
-        def clearance_ok(acc: float, shapes=shapes, need=need) -> tuple[np.ndarray, np.ndarray]:
-            v1 = max(v + acc * dt, 0.0)
-            heads = th + cands * dt
-            p2 = p1 + v1 * dt * np.column_stack([np.cos(heads), np.sin(heads)])
-            _, _, gap = separation(shapes, np.repeat(p1[None], len(cands), 0), p2)
-            return np.all(gap >= need[:, None], axis=0), np.min(gap - need[:, None], axis=0)
+        heads = th + cands * dt
+        ends = np.empty((len(cands), 2))  # np.column_stack([np.cos(heads), np.sin(heads)])
+        ends[:, 0], ends[:, 1] = np.cos(heads), np.sin(heads)
+        starts = np.repeat(p1[None], len(cands), 0)
 
-        ok, _ = clearance_ok(a)
+        def clearance(acc: float, shapes=shapes) -> np.ndarray:
+            v1 = max(v + acc * dt, 0.0)
+            _, _, gap = separation(shapes, starts, p1 + v1 * dt * ends)
+            return gap
+
+        def clearance_ok(acc: float) -> np.ndarray:
+            return (clearance(acc) >= need[:, None]).all(axis=0)
+
+        ok = clearance_ok(a)
         idx = np.flatnonzero(ok)
         if len(idx) and idx[0] == 0:
             return a, w, 0.0
@@ -169,7 +189,7 @@ class GreedyPlanner(Planner):
         for acc in np.linspace(a, brake, _N_ACCEL_CANDIDATES)[1:]:
             if v + acc * dt <= 1e-6:
                 break  # standing still is "admissible" but gets nowhere: turn (below)
-            idx = np.flatnonzero(clearance_ok(acc)[0])
+            idx = np.flatnonzero(clearance_ok(acc))
             if len(idx):
                 return float(acc), float(cands[idx[0]]), 1.0
         # no admissible turn this step: brake and turn (on the spot once stopped) towards the
@@ -182,14 +202,14 @@ class GreedyPlanner(Planner):
             # the least-bad turn rate by its slack against every obstacle, far ones included
             _, _, g1 = separation(self._shapes, p1[None])
             need = np.minimum(margin, g1[:, 0]) - 1e-9
-            _, slack = clearance_ok(brake, self._shapes, need)
+            slack = np.min(clearance(brake, self._shapes) - need[:, None], axis=0)
             return brake, float(cands[int(np.argmax(slack))]), 1.0
         off = heads[free] - th  # turn needed to face each admissible heading
         off = (off + np.pi) % (2 * np.pi) - np.pi
         desired = (w * dt + np.pi) % (2 * np.pi) - np.pi
         err = (off - desired + np.pi) % (2 * np.pi) - np.pi
         target = off[int(np.argmin(np.abs(err)))]
-        return brake, float(np.clip(target / dt, *lim.turn_rate)), 1.0
+        return brake, _clip(float(target / dt), *lim.turn_rate), 1.0
 
     def _near(self, p1: np.ndarray, reach: float, margin: float) -> Shapes | None:
         """The obstacles a segment from ``p1`` of length ``<= reach`` may come within
@@ -210,7 +230,7 @@ class GreedyPlanner(Planner):
         keep = ~self._convex | (gap - reach < margin + 0.01)
         if keep.all():
             return sh
-        idx = np.concatenate([np.flatnonzero(keep), np.arange(ks, sh.count)])
+        idx = np.concatenate([np.flatnonzero(keep), self._polygons])
         if not len(idx):
             return None
         key = tuple(idx.tolist())
