@@ -148,7 +148,77 @@ def segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     ab = b - a
     den = float(ab @ ab)
     lam = 0.0 if den <= 1e-18 else min(max(float((q - a) @ ab) / den, 0.0), 1.0)
-    return float(np.linalg.norm(q - (a + lam * ab)))
+    return _norm(q - (a + lam * ab))
+
+
+def _norm(x: np.ndarray) -> float:
+    """``np.linalg.norm`` of a float vector: what it computes, ``sqrt(x . x)``, minus checks."""
+    x = np.asarray(x, float)
+    return math.sqrt(float(x.dot(x)))
+
+
+class _Swept:
+    """:func:`check_control` split into what the acceleration changes and what it does not.
+
+    The path over ``dt``, the end heading, the human's approach speed and uncertainty and the
+    distances from ``p_0 -> p_1`` are the same for every acceleration the bisection of
+    :func:`filter_control` tries; they are computed once here, with the operations and
+    values of the whole check, so :meth:`check` returns exactly what it would.
+    """
+
+    def __init__(
+        self, robot: np.ndarray, w: float, hazard: Hazard, limits: Limits, dt: float
+    ) -> None:
+        x, y, th, v = (float(c) for c in robot[:4])
+        p0 = np.array([x, y])
+        self.p1 = p1 = p0 + v * dt * np.array([math.cos(th), math.sin(th)])  # eq. (5a)
+        th1 = th + w * dt
+        self.brake = brake = -float(limits.accel[0])
+        if brake <= 0.0:
+            raise ValueError(
+                "the yield layer needs a braking deceleration (accel lower bound < 0)"
+            )
+        self.heading = np.array([math.cos(th1), math.sin(th1)])
+        self.v, self.dt, self.contact = v, dt, hazard.contact
+        self.human = human = hazard.pos
+        self.first = segment_distance(human, p0, p1)
+        rel = human - p0
+        dist = _norm(rel)
+        n = rel / dist if dist > 1e-9 else np.array([1.0, 0.0])  # robot -> human
+        sigma_n = math.sqrt(max(float(n @ hazard.cov @ n), 0.0))
+        self.approach = max(0.0, -float(n @ hazard.vel))
+        self.z_sigma = hazard.z * sigma_n
+        # known stopping places near the estimate: the human may stand there already (the
+        # estimate overshoots a stop by about speed x detection lag) and walk off from it in
+        # any direction, also back towards the robot, at its speed
+        self.goals: list[tuple[np.ndarray, float]] = []
+        self.speed = 0.0
+        if hazard.goals is not None and len(hazard.goals):
+            self.speed = speed = _norm(hazard.vel)
+            reach = speed * hazard.stop_lag + self.z_sigma
+            for g in np.asarray(hazard.goals, float).reshape(-1, 2):
+                if _norm(g - human) > reach:
+                    continue
+                self.goals.append((g, segment_distance(g, p0, p1)))
+
+    def check(self, a: float) -> YieldCheck:
+        """The check of acceleration ``a`` (see :func:`check_control`)."""
+        v1 = max(self.v + a * self.dt, 0.0)
+        p1, brake = self.p1, self.brake
+        stop = p1 + v1 * v1 / (2.0 * brake) * self.heading
+        t_stop = v1 / brake
+        clearance = min(self.first, segment_distance(self.human, p1, stop))
+        required = self.approach * (self.dt + t_stop) + self.contact + self.z_sigma
+        check = YieldCheck(clearance=clearance, required=required)
+        if not self.goals:
+            return check
+        worst = check.clearance - check.required
+        for g, first in self.goals:
+            c_g = min(first, segment_distance(g, p1, stop))
+            r_g = self.speed * (self.dt + t_stop) + self.contact
+            if c_g - r_g < worst:
+                worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
+        return check
 
 
 def check_control(
@@ -174,41 +244,8 @@ def check_control(
     YieldCheck
         The check of the hazard with the least slack (the estimated human or a goal).
     """
-    x, y, th, v = (float(c) for c in robot[:4])
     a, w = float(u[0]), float(u[1])
-    p0 = np.array([x, y])
-    p1 = p0 + v * dt * np.array([math.cos(th), math.sin(th)])  # eq. (5a)
-    th1, v1 = th + w * dt, max(v + a * dt, 0.0)
-    brake = -float(limits.accel[0])
-    if brake <= 0.0:
-        raise ValueError("the yield layer needs a braking deceleration (accel lower bound < 0)")
-    stop = p1 + v1 * v1 / (2.0 * brake) * np.array([math.cos(th1), math.sin(th1)])
-    t_stop = v1 / brake
-    human = hazard.pos
-    clearance = min(segment_distance(human, p0, p1), segment_distance(human, p1, stop))
-    rel = human - p0
-    dist = float(np.linalg.norm(rel))
-    n = rel / dist if dist > 1e-9 else np.array([1.0, 0.0])  # robot -> human
-    sigma_n = math.sqrt(max(float(n @ hazard.cov @ n), 0.0))
-    approach = max(0.0, -float(n @ hazard.vel))
-    required = approach * (dt + t_stop) + hazard.contact + hazard.z * sigma_n
-    check = YieldCheck(clearance=clearance, required=required)
-    if hazard.goals is None or not len(hazard.goals):
-        return check
-    # a known stopping place near the estimate: the human may stand there already (the
-    # estimate overshoots a stop by about speed x detection lag) and walk off from it in
-    # any direction, also back towards the robot, at its speed
-    speed = float(np.linalg.norm(hazard.vel))
-    reach = speed * hazard.stop_lag + hazard.z * sigma_n
-    worst = check.clearance - check.required
-    for g in np.asarray(hazard.goals, float).reshape(-1, 2):
-        if float(np.linalg.norm(g - human)) > reach:
-            continue
-        c_g = min(segment_distance(g, p0, p1), segment_distance(g, p1, stop))
-        r_g = speed * (dt + t_stop) + hazard.contact
-        if c_g - r_g < worst:
-            worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
-    return check
+    return _Swept(robot, w, hazard, limits, dt).check(a)
 
 
 def brake_control(robot: np.ndarray, u: np.ndarray, limits: Limits, dt: float) -> np.ndarray:
@@ -236,8 +273,10 @@ def filter_control(
         the separation, braking (the human is closer than the path the robot cannot avoid).
     """
 
+    swept = _Swept(robot, float(u[1]), hazard, limits, dt)  # all but the acceleration's part
+
     def ok(a: float) -> bool:
-        return check_control(robot, np.array([a, u[1]]), hazard, limits, dt).ok
+        return swept.check(a).ok
 
     if ok(float(u[0])):
         return np.asarray(u, float).copy(), 0
