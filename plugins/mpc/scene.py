@@ -118,13 +118,14 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float) -> np.ndarray:
         speed at the start of the step (5a), so the path between way points is straight.
     """
     n = len(controls)
-    x, y, th, v = (float(c) for c in state[:4])
-    rows = [(x, y, th, v)]
+    cos, sin = math.cos, math.sin
+    x, y, th, v = np.asarray(state, float)[:4].tolist()
+    flat = [x, y, th, v]
     for a, w in np.asarray(controls, float).tolist():  # scalar loop: cheap at N <= 50
-        x, y = x + v * math.cos(th) * dt, y + v * math.sin(th) * dt
+        x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
         th, v = th + w * dt, v + a * dt
-        rows.append((x, y, th, v))
-    return np.array(rows).reshape(n + 1, 4)
+        flat += (x, y, th, v)
+    return np.array(flat).reshape(n + 1, 4)
 
 
 def label_indices(estimate: Estimate, *names: str) -> list[int]:
