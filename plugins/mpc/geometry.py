@@ -308,10 +308,8 @@ def _ball_form(center: np.ndarray, radius: np.ndarray, a: np.ndarray, b: np.ndar
     for a zero-length segment when no coordinate is zero (``a + 0 t`` is ``a``).
     """
     c = center[:, None, :]
-    if b is a and (a != 0.0).all():
-        q = a[None]
-    else:
-        q = _proj(c, a[None], b[None])
+    points = b is a and (a != 0.0).all()
+    q = a[None] if points else _proj(c, a[None], b[None])
     rel = q - c
     sq = rel * rel
     d = np.add(sq[..., 0], sq[..., 1])

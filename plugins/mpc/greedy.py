@@ -46,11 +46,15 @@ _N_HEADINGS = 72  # headings searched when no turn rate of this step is admissib
 
 
 def _clip(x: float, lo: float, hi: float) -> float:
-    """``np.clip`` of one float: NaN stays NaN, a tie takes the bound (as numpy's clip)."""
-    if x != x:
-        return x
-    x = x if x > lo else lo
-    return x if x < hi else hi
+    """``float(np.clip(x, lo, hi))`` of one float, without numpy's call overhead.
+
+    As numpy's clip: a tie keeps ``x`` (so its zero's sign), a NaN ``x`` stays NaN, a NaN
+    bound gives NaN (``test_mpc_exact_rewrites`` compares them).
+    """
+    if lo != lo or hi != hi:
+        return math.nan
+    x = lo if lo > x else x
+    return hi if hi < x else x
 
 
 class GreedyParams(ParamSchema):

@@ -175,9 +175,7 @@ class _Swept:
         th1 = th + w * dt
         self.brake = brake = -float(limits.accel[0])
         if brake <= 0.0:
-            raise ValueError(
-                "the yield layer needs a braking deceleration (accel lower bound < 0)"
-            )
+            raise ValueError("the yield layer needs a braking deceleration (accel lower bound < 0)")
         self.heading = np.array([math.cos(th1), math.sin(th1)])
         self.v, self.dt, self.contact = v, dt, hazard.contact
         self.human = human = hazard.pos
