@@ -167,6 +167,14 @@ class _Prepared:
         # ball and sector rows as slices where they are contiguous (cheaper assembly)
         self.ball_rows = _as_slice(self.ball)
         self.sector_rows = _as_slice(self.sector)
+        # balls then sectors (True) or sectors then balls (False), each a run, no polygons:
+        # the rows are the two results one after the other; None: assemble by index
+        self.blocks: bool | None = None
+        if len(self.ball) and len(self.sector) and not shapes.polygons:
+            if self.ball[-1] < self.sector[0] and isinstance(self.ball_rows, slice):
+                self.blocks = isinstance(self.sector_rows, slice) or None
+            elif self.sector[-1] < self.ball[0] and isinstance(self.sector_rows, slice):
+                self.blocks = False if isinstance(self.ball_rows, slice) else None
 
     def pairs(self, m: int) -> np.ndarray:
         """``arange(ks m)``, cached per ``m``."""
@@ -274,6 +282,11 @@ def separation(
         normal, offset, gap, ok = _closed_form(prep, a, b)
     elif len(prep.ball) == k:
         normal, offset, gap, ok = _ball_form(prep.ball_center, prep.ball_radius, a, b)
+    elif prep.blocks is not None:  # balls and sectors in two runs: stack their results
+        ball = _ball_form(prep.ball_center, prep.ball_radius, a, b)
+        sector = _closed_form(prep, a, b)
+        first, second = (ball, sector) if prep.blocks else (sector, ball)
+        normal, offset, gap, ok = (np.concatenate(pair) for pair in zip(first, second, strict=True))
     else:
         normal = np.zeros((k, m, 2))
         offset = np.zeros((k, m))
@@ -332,12 +345,17 @@ def _ball_form(center: np.ndarray, radius: np.ndarray, a: np.ndarray, b: np.ndar
 def _proj(p, s0, s1):
     """Closest points of segments ``[s0, s1]`` to ``p`` (all (..., 2))."""
     d = s1 - s0
-    dx, dy = d[..., 0], d[..., 1]
-    e = p - s0
-    den = np.maximum(dx * dx + dy * dy, 1e-300)
-    t = (e[..., 0] * dx + e[..., 1] * dy) / den
+    sq = d * d
+    den = np.add(sq[..., 0], sq[..., 1])  # dx dx + dy dy
+    np.maximum(den, 1e-300, out=den)
+    pe = p - s0
+    pe *= d
+    t = np.add(pe[..., 0], pe[..., 1])  # ex dx + ey dy
+    t /= den
     _clip(t, 0.0, 1.0, out=t)
-    return s0 + t[..., None] * d
+    out = t[..., None] * d
+    out += s0
+    return out
 
 
 def _closed_form(prep: _Prepared, a: np.ndarray, b: np.ndarray):
