@@ -35,7 +35,6 @@ import numpy as np
 from .geometry import Shapes, separation, support
 from .problem import Problem, Settings, SQPResult
 from .qp import INF, Pattern, QPSolver
-from .scene import rollout
 
 __all__ = ["Problem", "SQPResult", "UnicycleSQP"]
 
@@ -52,6 +51,18 @@ def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
     grid = np.zeros((shapes.count, len(phi)))
     grid[k, np.arange(len(phi))] = phi
     return support(shapes, grid)[k, np.arange(len(phi))]
+
+
+def _max_abs_change(new: list[list[float]], old: list[list[float]]) -> float:
+    """``np.max(np.abs(new - old))`` of two (N, 2) lists (a max is exact in any order)."""
+    top, nan = 0.0, False
+    for (a0, a1), (b0, b1) in zip(new, old, strict=True):
+        for d in (abs(a0 - b0), abs(a1 - b1)):
+            if d > top:
+                top = d
+            elif d != d:
+                nan = True
+    return math.nan if nan else top
 
 
 class UnicycleSQP:
@@ -222,8 +233,7 @@ class UnicycleSQP:
     def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
-        U = self._feasible_controls(prob.state, np.array(controls, float))
-        X = rollout(prob.state, U, s.dt)
+        U, X, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         self._templates(prob, n)
         y = None
@@ -246,13 +256,19 @@ class UnicycleSQP:
             # backtracking on cost + penalty * violation of this iteration's rows: the
             # Gauss-Newton model of the heading is only local (sin/cos), full steps can cycle
             self._check_coefficients(A_vals, lo, up)
-            merit, cost, worst = self._merit(U, X)
-            U_qp = res.x[: 2 * s.horizon].reshape(-1, 2)
+            # the cost of (U, X) is known from the step that accepted it (same function)
+            merit, cost, worst = self._merit(U, X, Xl, cost)
+            Ul = U.tolist()
+            Uq = res.x[: 2 * s.horizon].tolist()
             alpha, accepted = 1.0, False
             for _ in range(_MAX_HALVINGS):
-                U_try = self._feasible_controls(prob.state, U + alpha * (U_qp - U))
-                X_try = rollout(prob.state, U_try, s.dt)
-                merit_try, cost_try, worst_try = self._merit(U_try, X_try)
+                # U + alpha (U_qp - U), element by element as numpy's array operations
+                trial = [
+                    [u0 + alpha * (Uq[2 * i] - u0), u1 + alpha * (Uq[2 * i + 1] - u1)]
+                    for i, (u0, u1) in enumerate(Ul)
+                ]
+                U_try, X_try, Xl_try = self._clipped_rollout(prob.state, trial)
+                merit_try, cost_try, worst_try = self._merit(U_try, X_try, Xl_try)
                 if merit_try <= merit + 1e-12:
                     accepted = True
                     break
@@ -264,9 +280,9 @@ class UnicycleSQP:
                 continue
             # Levenberg-Marquardt: trust the model more after a full step, less otherwise
             mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
-            step = float(np.max(np.abs(U_try - U)))
+            step = _max_abs_change(trial, Ul)
             gain = merit - merit_try
-            U, X = U_try, X_try  # X is always the roll-out of U
+            U, X, Xl = U_try, X_try, Xl_try  # X is always the roll-out of U
             cost, worst = cost_try, worst_try
             if step < s.tol or gain <= s.rtol * (1.0 + abs(merit)):
                 break
@@ -358,19 +374,24 @@ class UnicycleSQP:
         self._near_rows = hit[2]
         return hit[0], hit[1]
 
-    def _merit(self, U: np.ndarray, X: np.ndarray) -> tuple[float, float, float]:
+    def _merit(
+        self, U: np.ndarray, X: np.ndarray, Xl: list, cost: float | None = None
+    ) -> tuple[float, float, float]:
         """Cost plus ``penalty`` times the violation of the current distance rows (exact L1).
 
-        Returns the merit, the cost (:meth:`cost`) and the largest row violation.
+        ``Xl`` is ``X`` as tuples of floats; ``cost``, when given, is :meth:`cost` of this
+        ``(U, X)`` already computed. Returns the merit, the cost and the largest row
+        violation.
         """
         n = self._n
-        if n < 8:  # :meth:`cost` with this solve's human reference as floats
-            dv = X[1 : n + 1, 3] - self._speed_n
-            u = U[:n].ravel()
-            pos, band = self._stage_costs(X[1 : n + 1].tolist(), self._human_n)
-            cost = float(pos + self.s.w_speed * (dv @ dv) + band + self.s.w_input * (u @ u))
-        else:
-            cost = self.cost(self._prob, n, U, X)
+        if cost is None:
+            if n < 8:  # :meth:`cost` with this solve's human reference as floats
+                dv = X[1 : n + 1, 3] - self._speed_n
+                u = U[:n].ravel()
+                pos, band = self._stage_costs(Xl[1 : n + 1], self._human_n)
+                cost = float(pos + self.s.w_speed * (dv @ dv) + band + self.s.w_input * (u @ u))
+            else:
+                cost = self.cost(self._prob, n, U, X)
         v = self._row_violation(X)
         if not len(v):
             return cost, cost, 0.0
@@ -399,20 +420,33 @@ class UnicycleSQP:
             v += np.maximum(Ax - self._chk_up, 0.0)
         return v
 
-    def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""
+    def _clipped_rollout(
+        self, state: np.ndarray, rows: list[list[float]]
+    ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, ...]]]:
+        """Clip controls to (6e, 6f) with v >= 0, then roll the unicycle out (one loop).
+
+        ``rows`` (N lists ``[a, w]``) are clipped in place. Returns the controls (N, 2), the
+        roll-out (N + 1, 4) and the roll-out as tuples. The roll-out repeats
+        :func:`~.scene.rollout` operation by operation (same ``math`` calls, same order), a
+        scalar loop: cheaper than numpy calls at N <= 50 and one pass instead of two.
+        """
         s = self.s
         (a_lo, a_hi), (w_lo, w_hi), dt = s.accel, s.turn_rate, s.dt
-        v = float(state[3])
-        rows = U.tolist()  # scalar loop: cheaper than numpy calls at N <= 50
+        x, y, th, v = state[:4].tolist()
+        vf = v  # the speed the clipping keeps >= 0 (the roll-out's may dip below by rounding)
+        out = [(x, y, th, v)]
+        cos, sin = math.cos, math.sin
         for row in rows:
             a = min(max(row[0], a_lo), a_hi)
-            a = max(a, -v / dt)
-            row[0] = a
-            row[1] = min(max(row[1], w_lo), w_hi)
-            v = max(v + a * dt, 0.0)
-        U[:] = rows
-        return U
+            a = max(a, -vf / dt)
+            w = min(max(row[1], w_lo), w_hi)
+            row[0] = a = float(a)  # the array stores floats; the roll-out reads them back
+            row[1] = w = float(w)
+            vf = max(vf + a * dt, 0.0)
+            x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
+            th, v = th + w * dt, v + a * dt
+            out.append((x, y, th, v))
+        return np.array(rows, float).reshape(len(rows), 2), np.array(out), out
 
     def _horizon_templates(self, n: int) -> dict:
         """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
