@@ -22,6 +22,7 @@ Neither direct back end takes a status other than its own "solved" as solved; se
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,28 +86,52 @@ class QPResult:
 
 
 class _Dense:
-    """Dense copies of the sparse ``P`` (upper triangle, mirrored) and ``A``, filled in place."""
+    """Dense copies of the sparse ``P`` (upper triangle, mirrored) and ``A``, filled in place.
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix) -> None:
+    The slot values go straight to their dense positions (slot -> CSC data index -> row and
+    column, composed once), with the bound and sense arrays DAQP takes reused per solve.
+    """
+
+    def __init__(
+        self, P: sp.csc_matrix, P_perm: np.ndarray, A: sp.csc_matrix, A_perm: np.ndarray
+    ) -> None:
         self.H = np.zeros(P.shape)
         self.A = np.zeros(A.shape)
-        rows, cols = self._P_at = self._coordinates(P)
-        self._P_off = rows != cols
-        self._P_mirror = (cols[self._P_off], rows[self._P_off])
-        self._A_at = self._coordinates(A)
+        rows, cols = self._coordinates(P)
+        rows, cols = rows[P_perm], cols[P_perm]  # per slot
+        self._H_flat, self._A_flat = self.H.reshape(-1), self.A.reshape(-1)
+        self._P_at = rows * P.shape[1] + cols
+        off = rows != cols
+        self._P_off = np.flatnonzero(off) if off.any() else None
+        self._P_mirror = cols[off] * P.shape[1] + rows[off]
+        rows, cols = self._coordinates(A)
+        self._A_at = rows[A_perm] * A.shape[1] + cols[A_perm]
+        m = A.shape[0]
+        self.lo, self.up = np.empty(m), np.empty(m)
+        self.eq = np.empty(m, bool)
+        self.sense = np.empty(m, np.int32)
 
     @staticmethod
     def _coordinates(m: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
         """(row, column) of each entry of ``m.data``."""
         return m.indices.copy(), np.repeat(np.arange(m.shape[1]), np.diff(m.indptr))
 
-    def fill(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``H`` and ``A`` with these data (CSC order); the arrays are reused."""
-        self.H[self._P_at] = P_data
-        if self._P_mirror[0].size:
-            self.H[self._P_mirror] = P_data[self._P_off]
-        self.A[self._A_at] = A_data
+    def fill(self, P_vals: np.ndarray, A_vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` and ``A`` with these values (slot order); the arrays are reused."""
+        self._H_flat[self._P_at] = P_vals
+        if self._P_off is not None:
+            self._H_flat[self._P_mirror] = P_vals[self._P_off]
+        self._A_flat[self._A_at] = A_vals
         return self.H, self.A
+
+    def bounds(self, lo: np.ndarray, up: np.ndarray, inf: float, equality: int):
+        """``lo``, ``up`` clipped to ``+-inf`` and the sense flags (``equality`` where
+        ``lo == up``, else 0), in the reused arrays."""
+        np.maximum(lo, -inf, out=self.lo)
+        np.minimum(up, inf, out=self.up)
+        np.equal(self.lo, self.up, out=self.eq)
+        np.multiply(self.eq, equality, out=self.sense, dtype=np.int32)
+        return self.lo, self.up, self.sense
 
 
 @functools.cache
@@ -204,34 +229,32 @@ class QPSolver:
         y0: np.ndarray | None = None,
     ) -> QPResult:
         """Solve with the given values (in slot order) and an optional warm start."""
+        if self.direct and self.solver == "daqp":  # the sparse data only for OSQP's retry
+            return self._solve_daqp(P_vals, A_vals, q, lo, up, x0)
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
         if self.direct:
-            if self.solver == "daqp":
-                return self._solve_daqp(q, lo, up, x0, y0)
             return self._solve_osqp(q, lo, up, x0, y0)
         return self._solve_qpsolvers(q, lo, up, x0)
 
-    def _solve_daqp(self, q, lo, up, x0, y0) -> QPResult:
-        import time
-
+    def _solve_daqp(self, P_vals, A_vals, q, lo, up, x0) -> QPResult:
         import daqp
 
         if self._dense is None:
-            self._dense = _Dense(self.P, self.A)
-        H, A = self._dense.fill(self.P.data, self.A.data)
-        lo = np.maximum(lo, -_DAQP_INF)
-        up = np.minimum(up, _DAQP_INF)
-        sense = np.where(lo == up, _DAQP_EQUALITY, 0).astype(np.int32)
+            self._dense = _Dense(self.P, self.P_perm, self.A, self.A_perm)
+        H, A = self._dense.fill(P_vals, A_vals)
+        lo, up, sense = self._dense.bounds(lo, up, _DAQP_INF, _DAQP_EQUALITY)
         start = time.perf_counter()
         x, _, flag, info = daqp.solve(H, q, A, up, lo, sense, primal_tol=self.eps)
         self.solve_time += time.perf_counter() - start
-        if flag == 1:
-            return QPResult("solved", np.array(x), np.array(info["lam"]), info["iterations"])
+        if flag == 1:  # x and lam are new arrays per call
+            return QPResult("solved", np.asarray(x), np.asarray(info["lam"]), info["iterations"])
         if flag == -1:
             return QPResult("infeasible", None, None, info["iterations"])
         # cycling, iteration limit, singular active set ...: OSQP solves the same QP
         self.n_retries += 1
+        self.P.data[self.P_perm] = P_vals
+        self.A.data[self.A_perm] = A_vals
         return self._solve_osqp(q, np.where(lo <= -_DAQP_INF, -INF, lo),
                                 np.where(up >= _DAQP_INF, INF, up), x0, None)  # fmt: skip
 
@@ -298,7 +321,6 @@ class QPSolver:
 
     def _second_opinion(self, q, lo, up) -> QPResult:
         """Clarabel (interior point) through qpsolvers when OSQP's retry was not solved."""
-        import time
         import warnings
 
         t0 = time.perf_counter()
