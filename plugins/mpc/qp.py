@@ -228,9 +228,15 @@ class QPSolver:
         x0: np.ndarray | None = None,
         y0: np.ndarray | None = None,
     ) -> QPResult:
-        """Solve with the given values (in slot order) and an optional warm start."""
+        """Solve with the given values (in slot order) and an optional warm start.
+
+        ``x0`` may also be a function returning it: it is called only by back ends that
+        use a primal start (DAQP does not, unless OSQP retries its QP).
+        """
         if self.direct and self.solver == "daqp":  # the sparse data only for OSQP's retry
             return self._solve_daqp(P_vals, A_vals, q, lo, up, x0)
+        if callable(x0):
+            x0 = x0()
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
         if self.direct:
@@ -255,6 +261,7 @@ class QPSolver:
         self.n_retries += 1
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
+        x0 = x0() if callable(x0) else x0
         return self._solve_osqp(q, np.where(lo <= -_DAQP_INF, -INF, lo),
                                 np.where(up >= _DAQP_INF, INF, up), x0, None)  # fmt: skip
 

@@ -53,6 +53,15 @@ def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
     return support(shapes, grid)[k, np.arange(len(phi))]
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` as a slice when its entries are equally spaced (a cheaper index), else itself."""
+    if len(idx) >= 2:
+        step = int(idx[1] - idx[0])
+        if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+            return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return idx
+
+
 def _max_abs_change(new: list[list[float]], old: list[list[float]]) -> float:
     """``np.max(np.abs(new - old))`` of two (N, 2) lists (a max is exact in any order)."""
     top, nan = 0.0, False
@@ -509,6 +518,8 @@ class UnicycleSQP:
         self._t = t
         self._prob, self._n = prob, n
         self._human_n = prob.human[1 : n + 1].tolist()
+        self._H1 = prob.human[1:]
+        self._Hx, self._Hy = self._H1[:, 0], self._H1[:, 1]
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
@@ -531,11 +542,15 @@ class UnicycleSQP:
         self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
 
     def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
-        """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`)."""
+        """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`).
+
+        Rows of stages without constraints keep the templates' infinite bounds (only the
+        constrained stages ``2..n`` are written), and blocks of slots with a fixed stride are
+        written through slices: the values equal those of writing every row.
+        """
         s, N, dt, t = self.s, self.s.horizon, self.s.dt, self._t
-        H = prob.human
+        H1 = self._H1
         pos = X[1:, :2]
-        cons = t["cons"]
 
         Pd = t["P"].get(mu)  # the diagonal depends on the proximal weight only
         if Pd is None:
@@ -544,9 +559,9 @@ class UnicycleSQP:
         q = self._q0.copy()
         q[: 2 * N] = -2.0 * mu * U.ravel()
         if s.objective == "2015":
-            ipx = t["ipx"]
-            q[ipx] = t["q_prox"] * pos[:, 0]
-            q[ipx + 1] = t["q_prox"] * pos[:, 1]
+            px, py = self._px_slices
+            q[px] = t["q_prox"] * pos[:, 0]
+            q[py] = t["q_prox"] * pos[:, 1]
 
         vals = self._consts.copy()
         lo = self._lo0.copy()
@@ -564,32 +579,38 @@ class UnicycleSQP:
             lo[5 : 4 * N : 4] = up[5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
-        rel = pos - H[1:]
-        dist = np.hypot(rel[:, 0], rel[:, 1])
+        rel = pos - H1
+        rx, ry = rel[:, 0], rel[:, 1]
+        dist = np.hypot(rx, ry)
         away = rel / np.maximum(dist, 1e-9)[:, None]
-        if not dist.min() > 1e-9:  # on the human: the heading's direction
-            on = ~(dist > 1e-9)
-            away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
-        nh = away[:, 0] * H[1:, 0] + away[:, 1] * H[1:, 1]
-        need = self._safe_base + nh
-        self._point_rows(vals, lo, self.r_safe, away, np.where(cons, need, -INF))
+        for d in dist.tolist():
+            if not d > 1e-9:  # on the human (or NaN): the heading's direction
+                on = ~(dist > 1e-9)
+                away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
+                break
+        nh = away[:, 0] * self._Hx + away[:, 1] * self._Hy
+        c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
+        vals[self._pair_view[self.r_safe]] = away
+        r0 = self.r_safe
+        lo[r0 + c0 : r0 + c1] = (self._safe_base + nh)[c0:c1]
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
-            self._point_rows(vals, lo, self.r_clo, away, np.where(cons, cmin + nh, -INF))
-            self._point_rows(vals, up, self.r_chi, away, np.where(cons, cmax + nh, INF))
+            vals[self._pair_view[self.r_clo]] = away
+            vals[self._pair_view[self.r_chi]] = away
+            lo[self.r_clo + c0 : self.r_clo + c1] = (cmin + nh)[c0:c1]
+            up[self.r_chi + c0 : self.r_chi + c1] = (cmax + nh)[c0:c1]
 
         # obstacles: way points (6i) and segments between way points (6j)
         near = self._near
         if len(near):
-            a = np.concatenate([pos, pos[:-1]])
-            b = np.concatenate([pos, pos[1:]])
-            normal, offset, gap = separation(self._near_shapes, a, b)
-            self._tilt_behind(normal, offset, gap, pos, H[1:], X[1:, 2])
+            ends = pos[self._seg_ends]  # way points, then segment starts; then segment ends
+            normal, offset, gap = separation(self._near_shapes, ends[0], ends[1])
+            self._tilt_behind(normal, offset, gap, pos, H1, X[1:, 2])
             need = offset + s.margin + s.backoff
-            # way points (6i): rows r_obs_pt + j N + (i - 1)
+            # way points (6i): rows r_obs_pt + j N + (i - 1), stages 2..n
             rows, idx = self._near_rows[0]
-            val = np.where(cons, need[:, :N], -INF).ravel()
-            self._rows_at(vals, lo, rows, idx, normal[:, :N].reshape(-1, 2), val)
+            vals[idx] = normal[:, :N]
+            lo[rows[:, c0:c1]] = need[:, c0:c1]
             # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
             if N > 1:
                 nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
@@ -598,11 +619,9 @@ class UnicycleSQP:
                 have = nrm[:, 0] @ pos[0]
                 req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
                 rows, idx = self._near_rows[1]
-                self._rows_at(vals, lo, rows, idx, nrm.reshape(-1, 2), req.ravel())
+                vals[idx] = nrm
+                lo[rows] = req
 
-        xw = np.zeros(self.nv)
-        xw[: 2 * N] = U.ravel()
-        xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
         if s.objective == "2015":
             active = t["active"]
             e = dist**2 - s.comfort_distance**2
@@ -614,19 +633,18 @@ class UnicycleSQP:
             vals[idx[1]] = g.ravel()
             lo[r0 : r0 + N] = np.where(active, cst, -INF)
             lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
-            xw[self.i_eps : self.i_eps + N] = np.abs(e)
-        return Pd, q, vals, lo, up, xw
+            return Pd, q, vals, lo, up, lambda: self._warm_start(U, X, np.abs(e))
+        return Pd, q, vals, lo, up, lambda: self._warm_start(U, X)
 
-    def _point_rows(self, vals, bound, r0, normal, value):
-        """Fill rows ``r0..`` whose first two entries are (px, py) coefficients."""
-        m = len(normal)
-        vals[self._pair_slots[r0 : r0 + m]] = normal
-        bound[r0 : r0 + m] = value
-
-    def _rows_at(self, vals, bound, rows, idx, normal, value):
-        """Like :meth:`_point_rows` for rows ``rows`` with first slots ``idx`` (rows, 2)."""
-        vals[idx] = normal
-        bound[rows] = value
+    def _warm_start(self, U: np.ndarray, X: np.ndarray, eps: np.ndarray | None = None):
+        """The QP's primal start: the controls and the roll-out (and ``|e_i|``, "2015")."""
+        N = self.s.horizon
+        xw = np.zeros(self.nv)
+        xw[: 2 * N] = U.ravel()
+        xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
+        if eps is not None:
+            xw[self.i_eps : self.i_eps + N] = eps
+        return xw
 
     def _index_rows(self) -> None:
         """Slots of the (px, py) entries of every row, of the dynamics and epigraph rows."""
@@ -656,7 +674,17 @@ class UnicycleSQP:
             raise AssertionError("checked rows must have one speed or two position entries")
         if len(self.dyn_lin):
             self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
-            self._dyn_cols = tuple(self._dyn_idx.T.copy())
+            self._dyn_cols = tuple(_as_slice(c) for c in self._dyn_idx.T)
+        N = self.s.horizon
+        self._pair_view = {
+            r0: self._pair_slots[r0 : r0 + N]
+            for r0 in (self.r_safe, self.r_clo, self.r_chi)
+            if r0 >= 0
+        }
+        self._px_slices = (_as_slice(self.ix + 4 * np.arange(N)),
+                           _as_slice(self.ix + 1 + 4 * np.arange(N)))  # fmt: skip
+        i = np.arange(N)
+        self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
         if self.r_epi >= 0:
             N = self.s.horizon
             f = first[self.r_epi : self.r_epi + 2 * N]
@@ -666,8 +694,8 @@ class UnicycleSQP:
     def _obstacle_rows(self, near: np.ndarray):
         """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
         N = self.s.horizon
-        pt = (self.r_obs_pt + near[:, None] * N + np.arange(N)).ravel()
-        seg = (self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))).ravel()
+        pt = self.r_obs_pt + near[:, None] * N + np.arange(N)  # (kn, N)
+        seg = self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))
         return (pt, self._pair_slots[pt]), (seg, self._pair_slots[seg])
 
     # -- evaluation -------------------------------------------------------------------
