@@ -325,9 +325,9 @@ class UnicycleSQP:
         """
         N = len(pos)
         n = normal[:, :N]
-        d = human[None] - pos[None]  # (1, N, 2) towards the human
-        dist = np.linalg.norm(d, axis=-1)
-        into = np.sum(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
+        d = human - pos  # (N, 2) towards the human
+        dist = np.sqrt(np.add.reduce(d * d, axis=-1))  # np.linalg.norm's own operations
+        into = np.add.reduce(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
         if not into.any():
             return
         q = pos[None] - gap[:, :N, None] * n  # closest obstacle points
@@ -398,7 +398,8 @@ class UnicycleSQP:
                 dv = X[1 : n + 1, 3] - self._speed_n
                 u = U[:n].ravel()
                 pos, band = self._stage_costs(Xl[1 : n + 1], self._human_n)
-                cost = float(pos + self.s.w_speed * (dv @ dv) + band + self.s.w_input * (u @ u))
+                # Python floats round like numpy's float64 scalars: the same sum, cheaper
+                cost = pos + self.s.w_speed * float(dv @ dv) + band + self.s.w_input * float(u @ u)
             else:
                 cost = self.cost(self._prob, n, U, X)
         v = self._row_violation(X)
