@@ -242,7 +242,7 @@ class UnicycleSQP:
     def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
-        U, X, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
+        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         self._templates(prob, n)
         y = None
@@ -267,16 +267,15 @@ class UnicycleSQP:
             self._check_coefficients(A_vals, lo, up)
             # the cost of (U, X) is known from the step that accepted it (same function)
             merit, cost, worst = self._merit(U, X, Xl, cost)
-            Ul = U.tolist()
-            Uq = res.x[: 2 * s.horizon].tolist()
+            Uq = res.x[: 2 * s.horizon].reshape(-1, 2).tolist()
             alpha, accepted = 1.0, False
             for _ in range(_MAX_HALVINGS):
                 # U + alpha (U_qp - U), element by element as numpy's array operations
                 trial = [
-                    [u0 + alpha * (Uq[2 * i] - u0), u1 + alpha * (Uq[2 * i + 1] - u1)]
-                    for i, (u0, u1) in enumerate(Ul)
+                    [u0 + alpha * (q0 - u0), u1 + alpha * (q1 - u1)]
+                    for (u0, u1), (q0, q1) in zip(Ul, Uq, strict=True)
                 ]
-                U_try, X_try, Xl_try = self._clipped_rollout(prob.state, trial)
+                U_try, X_try, trial, Xl_try = self._clipped_rollout(prob.state, trial)
                 merit_try, cost_try, worst_try = self._merit(U_try, X_try, Xl_try)
                 if merit_try <= merit + 1e-12:
                     accepted = True
@@ -291,7 +290,7 @@ class UnicycleSQP:
             mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
             step = _max_abs_change(trial, Ul)
             gain = merit - merit_try
-            U, X, Xl = U_try, X_try, Xl_try  # X is always the roll-out of U
+            U, X, Ul, Xl = U_try, X_try, trial, Xl_try  # X is always the roll-out of U
             cost, worst = cost_try, worst_try
             if step < s.tol or gain <= s.rtol * (1.0 + abs(merit)):
                 break
@@ -432,31 +431,38 @@ class UnicycleSQP:
 
     def _clipped_rollout(
         self, state: np.ndarray, rows: list[list[float]]
-    ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, ...]]]:
+    ) -> tuple[np.ndarray, np.ndarray, list[list[float]], list[tuple[float, ...]]]:
         """Clip controls to (6e, 6f) with v >= 0, then roll the unicycle out (one loop).
 
-        ``rows`` (N lists ``[a, w]``) are clipped in place. Returns the controls (N, 2), the
-        roll-out (N + 1, 4) and the roll-out as tuples. The roll-out repeats
-        :func:`~.scene.rollout` operation by operation (same ``math`` calls, same order), a
-        scalar loop: cheaper than numpy calls at N <= 50 and one pass instead of two.
+        ``rows`` (N lists ``[a, w]`` of floats) are clipped in place. Returns the controls
+        (N, 2), the roll-out (N + 1, 4), and both as Python lists. The clipping is
+        ``min(max(u, lo), hi)`` written as comparisons (the same value, NaN included); the
+        roll-out repeats :func:`~.scene.rollout` operation by operation (same ``math`` calls,
+        same order). A scalar loop: cheaper than numpy calls at N <= 50, one pass for both.
         """
         s = self.s
-        (a_lo, a_hi), (w_lo, w_hi), dt = s.accel, s.turn_rate, s.dt
+        a_lo, a_hi = float(s.accel[0]), float(s.accel[1])
+        w_lo, w_hi = float(s.turn_rate[0]), float(s.turn_rate[1])
+        dt = s.dt
         x, y, th, v = state[:4].tolist()
         vf = v  # the speed the clipping keeps >= 0 (the roll-out's may dip below by rounding)
         out = [(x, y, th, v)]
         cos, sin = math.cos, math.sin
         for row in rows:
-            a = min(max(row[0], a_lo), a_hi)
-            a = max(a, -vf / dt)
-            w = min(max(row[1], w_lo), w_hi)
-            row[0] = a = float(a)  # the array stores floats; the roll-out reads them back
-            row[1] = w = float(w)
-            vf = max(vf + a * dt, 0.0)
+            a, w = row
+            a = a_lo if a_lo > a else a  # max(a, a_lo)
+            a = a_hi if a_hi < a else a  # min(., a_hi)
+            low = -vf / dt
+            a = low if low > a else a
+            w = w_lo if w_lo > w else w
+            w = w_hi if w_hi < w else w
+            row[0], row[1] = a, w
+            vf = vf + a * dt
+            vf = 0.0 if vf < 0.0 else vf
             x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
             th, v = th + w * dt, v + a * dt
             out.append((x, y, th, v))
-        return np.array(rows, float).reshape(len(rows), 2), np.array(out), out
+        return np.array(rows).reshape(len(rows), 2), np.array(out), rows, out
 
     def _horizon_templates(self, n: int) -> dict:
         """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
