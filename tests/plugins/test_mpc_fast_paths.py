@@ -342,3 +342,22 @@ def test_daqp_dense_matrices_and_bounds_equal_the_sparse_ones():
     want_lo, want_up = np.maximum(lo, -_DAQP_INF), np.minimum(up, _DAQP_INF)
     assert _same_bits(blo, want_lo) and _same_bits(bup, want_up)
     assert _same_bits(sense, np.where(want_lo == want_up, _DAQP_EQUALITY, 0).astype(np.int32))
+
+
+def test_sqp_clipped_rollout_keeps_the_speed_at_zero_like_the_plain_clipping():
+    # full braking at a step where v + (-v / dt) dt rounds below 0: both keep v >= 0 alike
+    from hristudy.plugins.mpc.scene import rollout
+
+    mpc = MPCPlanner(objective="2014", dt=0.3)
+    mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=world())
+    sqp, rng = mpc._sqp, np.random.default_rng(4)
+    below = 0
+    for v in rng.uniform(0.0, 2.0, 300):
+        state = np.array([0.0, 0.0, 0.1, v])
+        U = np.column_stack([np.full(5, -50.0), np.zeros(5)])
+        got_U, got_X, _, _ = sqp._clipped_rollout(state, U.tolist())
+        want_U = _plain_clip(sqp, state, U)
+        assert _same_bits(got_U, want_U)
+        assert _same_bits(got_X, rollout(state, want_U, 0.3))
+        below += v + (-v / 0.3) * 0.3 < 0.0
+    assert below > 0
