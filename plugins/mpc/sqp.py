@@ -404,13 +404,16 @@ class UnicycleSQP:
         v = self._row_violation(X)
         if not len(v):
             return cost, cost, 0.0
-        return cost + self.s.penalty * float(v.sum()), cost, float(v.max())
+        # v.sum() and v.max() without their Python wrappers: the same reductions
+        total = float(np.add.reduce(v, axis=None))
+        return cost + self.s.penalty * total, cost, float(np.maximum.reduce(v, axis=None))
 
     def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
         """Coefficients and bounds of the checked distance rows as last built."""
         coef = A_vals[self._chk_slots]
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
         self._chk_a = coef
+        self._chk_a0, self._chk_a1 = coef[0], coef[1]
         self._chk_lo = lo[self._chk_rows]
         self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
 
@@ -421,9 +424,8 @@ class UnicycleSQP:
         ``v >= 0`` rows, plus 0): the same products and sums, in the same order, as the
         sparse product (the slack entries multiply slacks that are 0 in a roll-out).
         """
-        a = self._chk_a
         x = X.ravel()[self._chk_x]
-        Ax = a[0] * x[0] + a[1] * x[1]
+        Ax = self._chk_a0 * x[0] + self._chk_a1 * x[1]
         v = np.maximum(self._chk_lo - Ax, 0.0)
         if self._chk_up is not None:
             v += np.maximum(Ax - self._chk_up, 0.0)
@@ -506,7 +508,7 @@ class UnicycleSQP:
         up[self.r_soft : self.r_soft + 2 * N] = 0.0  # hard; see _make_elastic
         if s.comfort == "soft":
             lo[self.r_slack : self.r_slack + N] = 0.0
-        t.update(Pd=Pd, q=q, lo=lo, up=up, P={})
+        t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
         if N > 1:
             t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
         return t
@@ -530,22 +532,22 @@ class UnicycleSQP:
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
-        ipx = t["ipx"]
+        px, py, pv = self._px_slices
         q = t["q"].copy()
         if s.objective == "2014":
-            q[ipx] = t["q_pos"] * H[1:, 0]
-            q[ipx + 1] = t["q_pos"] * H[1:, 1]
-        q[ipx + 3] = t["q_spd"] * prob.human_speed[1:]
+            q[px] = t["q_pos"] * H[1:, 0]
+            q[py] = t["q_pos"] * H[1:, 1]
+        q[pv] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
-        lo = t["lo"].copy()
-        up = t["up"].copy()
+        bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
+        lo, up = bounds
         lo[:4] = up[:4] = (
             x0[0] + s.dt * x0[3] * np.cos(x0[2]),
             x0[1] + s.dt * x0[3] * np.sin(x0[2]),
             x0[2],
             x0[3],
         )
-        self._lo0, self._up0 = lo, up
+        self._bounds0 = bounds
         self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
 
     def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
@@ -566,13 +568,13 @@ class UnicycleSQP:
         q = self._q0.copy()
         q[: 2 * N] = -2.0 * mu * U.ravel()
         if s.objective == "2015":
-            px, py = self._px_slices
+            px, py, _ = self._px_slices
             q[px] = t["q_prox"] * pos[:, 0]
             q[py] = t["q_prox"] * pos[:, 1]
 
         vals = self._consts.copy()
-        lo = self._lo0.copy()
-        up = self._up0.copy()
+        bounds = self._bounds0.copy()
+        lo, up = bounds  # views
         # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
         if N > 1:
             th, v = X[1:N, 2], X[1:N, 3]
@@ -582,8 +584,8 @@ class UnicycleSQP:
             ndvc = -dvc
             d0, d1, d2, d3 = self._dyn_cols
             vals[d0], vals[d1], vals[d2], vals[d3] = -dt * c, dvs, -dt * sn, ndvc
-            lo[4 : 4 * N : 4] = up[4 : 4 * N : 4] = dvs * th  # dt v sin(th) th
-            lo[5 : 4 * N : 4] = up[5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
+            bounds[:, 4 : 4 * N : 4] = dvs * th  # dt v sin(th) th (equality rows)
+            bounds[:, 5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
         rel = pos - H1
@@ -688,8 +690,7 @@ class UnicycleSQP:
             for r0 in (self.r_safe, self.r_clo, self.r_chi)
             if r0 >= 0
         }
-        self._px_slices = (_as_slice(self.ix + 4 * np.arange(N)),
-                           _as_slice(self.ix + 1 + 4 * np.arange(N)))  # fmt: skip
+        self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
         if self.r_epi >= 0:

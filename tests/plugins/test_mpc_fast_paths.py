@@ -198,7 +198,8 @@ def _plain_values(sqp, prob, n, U, X, mu):
         ipx = t["ipx"]
         q[ipx] = t["q_prox"] * pos[:, 0]
         q[ipx + 1] = t["q_prox"] * pos[:, 1]
-    vals, lo, up = sqp._consts.copy(), sqp._lo0.copy(), sqp._up0.copy()
+    vals = sqp._consts.copy()
+    lo, up = sqp._bounds0.copy()
     th, v = X[1:N, 2], X[1:N, 3]
     c, sn = np.cos(th), np.sin(th)
     dtv = dt * v
