@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -225,7 +226,7 @@ class QPSolver:
         A_vals: np.ndarray,
         lo: np.ndarray,
         up: np.ndarray,
-        x0: np.ndarray | None = None,
+        x0: np.ndarray | Callable[[], np.ndarray] | None = None,
         y0: np.ndarray | None = None,
     ) -> QPResult:
         """Solve with the given values (in slot order) and an optional warm start.

@@ -297,6 +297,12 @@ def test_sqp_values_equal_the_plain_rows(objective, comfort):
             fast = (*fast[:5], fast[5]())
             for got, want in zip(fast, plain, strict=True):
                 assert _same_bits(got, want)
+            # the merit: the accepted step's cost reused, reductions without wrappers
+            sqp._check_coefficients(fast[2], fast[3], fast[4])
+            merit, cost, worst = sqp._merit(U, X, X.tolist())
+            v = sqp._row_violation(X)
+            assert cost == sqp.cost(prob, n, U, X) and sqp._merit(U, X, None, cost)[0] == merit
+            assert (merit, worst) == (cost + sqp.s.penalty * float(v.sum()), float(v.max()))
     assert near > 50 and tilted > 5  # the obstacle rows and their tilt were exercised
 
 
