@@ -35,7 +35,6 @@ import numpy as np
 from .geometry import Shapes, separation, support
 from .problem import Problem, Settings, SQPResult
 from .qp import INF, Pattern, QPSolver
-from .scene import rollout
 
 __all__ = ["Problem", "SQPResult", "UnicycleSQP"]
 
@@ -52,6 +51,27 @@ def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
     grid = np.zeros((shapes.count, len(phi)))
     grid[k, np.arange(len(phi))] = phi
     return support(shapes, grid)[k, np.arange(len(phi))]
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` as a slice when its entries are equally spaced (a cheaper index), else itself."""
+    if len(idx) >= 2:
+        step = int(idx[1] - idx[0])
+        if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+            return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return idx
+
+
+def _max_abs_change(new: list[list[float]], old: list[list[float]]) -> float:
+    """``np.max(np.abs(new - old))`` of two (N, 2) lists (a max is exact in any order)."""
+    top, nan = 0.0, False
+    for (a0, a1), (b0, b1) in zip(new, old, strict=True):
+        for d in (abs(a0 - b0), abs(a1 - b1)):
+            if d > top:
+                top = d
+            elif d != d:
+                nan = True
+    return math.nan if nan else top
 
 
 class UnicycleSQP:
@@ -222,8 +242,7 @@ class UnicycleSQP:
     def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
-        U = self._feasible_controls(prob.state, np.array(controls, float))
-        X = rollout(prob.state, U, s.dt)
+        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         self._templates(prob, n)
         y = None
@@ -246,13 +265,18 @@ class UnicycleSQP:
             # backtracking on cost + penalty * violation of this iteration's rows: the
             # Gauss-Newton model of the heading is only local (sin/cos), full steps can cycle
             self._check_coefficients(A_vals, lo, up)
-            merit, cost, worst = self._merit(U, X)
-            U_qp = res.x[: 2 * s.horizon].reshape(-1, 2)
+            # the cost of (U, X) is known from the step that accepted it (same function)
+            merit, cost, worst = self._merit(U, X, Xl, cost)
+            Uq = res.x[: 2 * s.horizon].reshape(-1, 2).tolist()
             alpha, accepted = 1.0, False
             for _ in range(_MAX_HALVINGS):
-                U_try = self._feasible_controls(prob.state, U + alpha * (U_qp - U))
-                X_try = rollout(prob.state, U_try, s.dt)
-                merit_try, cost_try, worst_try = self._merit(U_try, X_try)
+                # U + alpha (U_qp - U), element by element as numpy's array operations
+                trial = [
+                    [u0 + alpha * (q0 - u0), u1 + alpha * (q1 - u1)]
+                    for (u0, u1), (q0, q1) in zip(Ul, Uq, strict=True)
+                ]
+                U_try, X_try, trial, Xl_try = self._clipped_rollout(prob.state, trial)
+                merit_try, cost_try, worst_try = self._merit(U_try, X_try, Xl_try)
                 if merit_try <= merit + 1e-12:
                     accepted = True
                     break
@@ -264,9 +288,9 @@ class UnicycleSQP:
                 continue
             # Levenberg-Marquardt: trust the model more after a full step, less otherwise
             mu = max(mu * 0.1, _MU_MIN) if alpha == 1.0 else min(mu * 10.0, _MU_MAX)
-            step = float(np.max(np.abs(U_try - U)))
+            step = _max_abs_change(trial, Ul)
             gain = merit - merit_try
-            U, X = U_try, X_try  # X is always the roll-out of U
+            U, X, Ul, Xl = U_try, X_try, trial, Xl_try  # X is always the roll-out of U
             cost, worst = cost_try, worst_try
             if step < s.tol or gain <= s.rtol * (1.0 + abs(merit)):
                 break
@@ -300,9 +324,9 @@ class UnicycleSQP:
         """
         N = len(pos)
         n = normal[:, :N]
-        d = human[None] - pos[None]  # (1, N, 2) towards the human
-        dist = np.linalg.norm(d, axis=-1)
-        into = np.sum(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
+        d = human - pos  # (N, 2) towards the human
+        dist = np.sqrt(np.add.reduce(d * d, axis=-1))  # np.linalg.norm's own operations
+        into = np.add.reduce(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
         if not into.any():
             return
         q = pos[None] - gap[:, :N, None] * n  # closest obstacle points
@@ -358,29 +382,38 @@ class UnicycleSQP:
         self._near_rows = hit[2]
         return hit[0], hit[1]
 
-    def _merit(self, U: np.ndarray, X: np.ndarray) -> tuple[float, float, float]:
+    def _merit(
+        self, U: np.ndarray, X: np.ndarray, Xl: list, cost: float | None = None
+    ) -> tuple[float, float, float]:
         """Cost plus ``penalty`` times the violation of the current distance rows (exact L1).
 
-        Returns the merit, the cost (:meth:`cost`) and the largest row violation.
+        ``Xl`` is ``X`` as tuples of floats; ``cost``, when given, is :meth:`cost` of this
+        ``(U, X)`` already computed. Returns the merit, the cost and the largest row
+        violation.
         """
         n = self._n
-        if n < 8:  # :meth:`cost` with this solve's human reference as floats
-            dv = X[1 : n + 1, 3] - self._speed_n
-            u = U[:n].ravel()
-            pos, band = self._stage_costs(X[1 : n + 1].tolist(), self._human_n)
-            cost = float(pos + self.s.w_speed * (dv @ dv) + band + self.s.w_input * (u @ u))
-        else:
-            cost = self.cost(self._prob, n, U, X)
+        if cost is None:
+            if n < 8:  # :meth:`cost` with this solve's human reference as floats
+                dv = X[1 : n + 1, 3] - self._speed_n
+                u = U[:n].ravel()
+                pos, band = self._stage_costs(Xl[1 : n + 1], self._human_n)
+                # Python floats round like numpy's float64 scalars: the same sum, cheaper
+                cost = pos + self.s.w_speed * float(dv @ dv) + band + self.s.w_input * float(u @ u)
+            else:
+                cost = self.cost(self._prob, n, U, X)
         v = self._row_violation(X)
         if not len(v):
             return cost, cost, 0.0
-        return cost + self.s.penalty * float(v.sum()), cost, float(v.max())
+        # v.sum() and v.max() without their Python wrappers: the same reductions
+        total = float(np.add.reduce(v, axis=None))
+        return cost + self.s.penalty * total, cost, float(np.maximum.reduce(v, axis=None))
 
     def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
         """Coefficients and bounds of the checked distance rows as last built."""
         coef = A_vals[self._chk_slots]
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
         self._chk_a = coef
+        self._chk_a0, self._chk_a1 = coef[0], coef[1]
         self._chk_lo = lo[self._chk_rows]
         self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
 
@@ -391,28 +424,47 @@ class UnicycleSQP:
         ``v >= 0`` rows, plus 0): the same products and sums, in the same order, as the
         sparse product (the slack entries multiply slacks that are 0 in a roll-out).
         """
-        a = self._chk_a
         x = X.ravel()[self._chk_x]
-        Ax = a[0] * x[0] + a[1] * x[1]
+        Ax = self._chk_a0 * x[0] + self._chk_a1 * x[1]
         v = np.maximum(self._chk_lo - Ax, 0.0)
         if self._chk_up is not None:
             v += np.maximum(Ax - self._chk_up, 0.0)
         return v
 
-    def _feasible_controls(self, state: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Clip to the bounds (6e, 6f) and keep v >= 0 (QP tolerances only)."""
+    def _clipped_rollout(
+        self, state: np.ndarray, rows: list[list[float]]
+    ) -> tuple[np.ndarray, np.ndarray, list[list[float]], list[tuple[float, ...]]]:
+        """Clip controls to (6e, 6f) with v >= 0, then roll the unicycle out (one loop).
+
+        ``rows`` (N lists ``[a, w]`` of floats) are clipped in place. Returns the controls
+        (N, 2), the roll-out (N + 1, 4), and both as Python lists. The clipping is
+        ``min(max(u, lo), hi)`` written as comparisons (the same value, NaN included); the
+        roll-out repeats :func:`~.scene.rollout` operation by operation (same ``math`` calls,
+        same order). A scalar loop: cheaper than numpy calls at N <= 50, one pass for both.
+        """
         s = self.s
-        (a_lo, a_hi), (w_lo, w_hi), dt = s.accel, s.turn_rate, s.dt
-        v = float(state[3])
-        rows = U.tolist()  # scalar loop: cheaper than numpy calls at N <= 50
+        a_lo, a_hi = float(s.accel[0]), float(s.accel[1])
+        w_lo, w_hi = float(s.turn_rate[0]), float(s.turn_rate[1])
+        dt = s.dt
+        x, y, th, v = state[:4].tolist()
+        vf = v  # the speed the clipping keeps >= 0 (the roll-out's may dip below by rounding)
+        out = [(x, y, th, v)]
+        cos, sin = math.cos, math.sin
         for row in rows:
-            a = min(max(row[0], a_lo), a_hi)
-            a = max(a, -v / dt)
-            row[0] = a
-            row[1] = min(max(row[1], w_lo), w_hi)
-            v = max(v + a * dt, 0.0)
-        U[:] = rows
-        return U
+            a, w = row
+            a = a_lo if a_lo > a else a  # max(a, a_lo)
+            a = a_hi if a_hi < a else a  # min(., a_hi)
+            low = -vf / dt
+            a = low if low > a else a
+            w = w_lo if w_lo > w else w
+            w = w_hi if w_hi < w else w
+            row[0], row[1] = a, w
+            vf = vf + a * dt
+            vf = 0.0 if vf < 0.0 else vf
+            x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
+            th, v = th + w * dt, v + a * dt
+            out.append((x, y, th, v))
+        return np.array(rows).reshape(len(rows), 2), np.array(out), rows, out
 
     def _horizon_templates(self, n: int) -> dict:
         """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
@@ -456,7 +508,7 @@ class UnicycleSQP:
         up[self.r_soft : self.r_soft + 2 * N] = 0.0  # hard; see _make_elastic
         if s.comfort == "soft":
             lo[self.r_slack : self.r_slack + N] = 0.0
-        t.update(Pd=Pd, q=q, lo=lo, up=up, P={})
+        t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
         if N > 1:
             t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
         return t
@@ -475,33 +527,39 @@ class UnicycleSQP:
         self._t = t
         self._prob, self._n = prob, n
         self._human_n = prob.human[1 : n + 1].tolist()
+        self._H1 = prob.human[1:]
+        self._Hx, self._Hy = self._H1[:, 0], self._H1[:, 1]
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
-        ipx = t["ipx"]
+        px, py, pv = self._px_slices
         q = t["q"].copy()
         if s.objective == "2014":
-            q[ipx] = t["q_pos"] * H[1:, 0]
-            q[ipx + 1] = t["q_pos"] * H[1:, 1]
-        q[ipx + 3] = t["q_spd"] * prob.human_speed[1:]
+            q[px] = t["q_pos"] * H[1:, 0]
+            q[py] = t["q_pos"] * H[1:, 1]
+        q[pv] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
-        lo = t["lo"].copy()
-        up = t["up"].copy()
+        bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
+        lo, up = bounds
         lo[:4] = up[:4] = (
             x0[0] + s.dt * x0[3] * np.cos(x0[2]),
             x0[1] + s.dt * x0[3] * np.sin(x0[2]),
             x0[2],
             x0[3],
         )
-        self._lo0, self._up0 = lo, up
+        self._bounds0 = bounds
         self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
 
     def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
-        """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`)."""
+        """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`).
+
+        Rows of stages without constraints keep the templates' infinite bounds (only the
+        constrained stages ``2..n`` are written), and blocks of slots with a fixed stride are
+        written through slices: the values equal those of writing every row.
+        """
         s, N, dt, t = self.s, self.s.horizon, self.s.dt, self._t
-        H = prob.human
+        H1 = self._H1
         pos = X[1:, :2]
-        cons = t["cons"]
 
         Pd = t["P"].get(mu)  # the diagonal depends on the proximal weight only
         if Pd is None:
@@ -510,13 +568,13 @@ class UnicycleSQP:
         q = self._q0.copy()
         q[: 2 * N] = -2.0 * mu * U.ravel()
         if s.objective == "2015":
-            ipx = t["ipx"]
-            q[ipx] = t["q_prox"] * pos[:, 0]
-            q[ipx + 1] = t["q_prox"] * pos[:, 1]
+            px, py, _ = self._px_slices
+            q[px] = t["q_prox"] * pos[:, 0]
+            q[py] = t["q_prox"] * pos[:, 1]
 
         vals = self._consts.copy()
-        lo = self._lo0.copy()
-        up = self._up0.copy()
+        bounds = self._bounds0.copy()
+        lo, up = bounds  # views
         # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
         if N > 1:
             th, v = X[1:N, 2], X[1:N, 3]
@@ -526,36 +584,42 @@ class UnicycleSQP:
             ndvc = -dvc
             d0, d1, d2, d3 = self._dyn_cols
             vals[d0], vals[d1], vals[d2], vals[d3] = -dt * c, dvs, -dt * sn, ndvc
-            lo[4 : 4 * N : 4] = up[4 : 4 * N : 4] = dvs * th  # dt v sin(th) th
-            lo[5 : 4 * N : 4] = up[5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
+            bounds[:, 4 : 4 * N : 4] = dvs * th  # dt v sin(th) th (equality rows)
+            bounds[:, 5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
-        rel = pos - H[1:]
-        dist = np.hypot(rel[:, 0], rel[:, 1])
+        rel = pos - H1
+        rx, ry = rel[:, 0], rel[:, 1]
+        dist = np.hypot(rx, ry)
         away = rel / np.maximum(dist, 1e-9)[:, None]
-        if not dist.min() > 1e-9:  # on the human: the heading's direction
-            on = ~(dist > 1e-9)
-            away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
-        nh = away[:, 0] * H[1:, 0] + away[:, 1] * H[1:, 1]
-        need = self._safe_base + nh
-        self._point_rows(vals, lo, self.r_safe, away, np.where(cons, need, -INF))
+        for d in dist.tolist():
+            if not d > 1e-9:  # on the human (or NaN): the heading's direction
+                on = ~(dist > 1e-9)
+                away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
+                break
+        nh = away[:, 0] * self._Hx + away[:, 1] * self._Hy
+        c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
+        vals[self._pair_view[self.r_safe]] = away
+        r0 = self.r_safe
+        lo[r0 + c0 : r0 + c1] = (self._safe_base + nh)[c0:c1]
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
-            self._point_rows(vals, lo, self.r_clo, away, np.where(cons, cmin + nh, -INF))
-            self._point_rows(vals, up, self.r_chi, away, np.where(cons, cmax + nh, INF))
+            vals[self._pair_view[self.r_clo]] = away
+            vals[self._pair_view[self.r_chi]] = away
+            lo[self.r_clo + c0 : self.r_clo + c1] = (cmin + nh)[c0:c1]
+            up[self.r_chi + c0 : self.r_chi + c1] = (cmax + nh)[c0:c1]
 
         # obstacles: way points (6i) and segments between way points (6j)
         near = self._near
         if len(near):
-            a = np.concatenate([pos, pos[:-1]])
-            b = np.concatenate([pos, pos[1:]])
-            normal, offset, gap = separation(self._near_shapes, a, b)
-            self._tilt_behind(normal, offset, gap, pos, H[1:], X[1:, 2])
+            ends = pos[self._seg_ends]  # way points, then segment starts; then segment ends
+            normal, offset, gap = separation(self._near_shapes, ends[0], ends[1])
+            self._tilt_behind(normal, offset, gap, pos, H1, X[1:, 2])
             need = offset + s.margin + s.backoff
-            # way points (6i): rows r_obs_pt + j N + (i - 1)
+            # way points (6i): rows r_obs_pt + j N + (i - 1), stages 2..n
             rows, idx = self._near_rows[0]
-            val = np.where(cons, need[:, :N], -INF).ravel()
-            self._rows_at(vals, lo, rows, idx, normal[:, :N].reshape(-1, 2), val)
+            vals[idx] = normal[:, :N]
+            lo[rows[:, c0:c1]] = need[:, c0:c1]
             # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
             if N > 1:
                 nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
@@ -564,11 +628,9 @@ class UnicycleSQP:
                 have = nrm[:, 0] @ pos[0]
                 req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
                 rows, idx = self._near_rows[1]
-                self._rows_at(vals, lo, rows, idx, nrm.reshape(-1, 2), req.ravel())
+                vals[idx] = nrm
+                lo[rows] = req
 
-        xw = np.zeros(self.nv)
-        xw[: 2 * N] = U.ravel()
-        xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
         if s.objective == "2015":
             active = t["active"]
             e = dist**2 - s.comfort_distance**2
@@ -580,19 +642,18 @@ class UnicycleSQP:
             vals[idx[1]] = g.ravel()
             lo[r0 : r0 + N] = np.where(active, cst, -INF)
             lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
-            xw[self.i_eps : self.i_eps + N] = np.abs(e)
-        return Pd, q, vals, lo, up, xw
+            return Pd, q, vals, lo, up, lambda: self._warm_start(U, X, np.abs(e))
+        return Pd, q, vals, lo, up, lambda: self._warm_start(U, X)
 
-    def _point_rows(self, vals, bound, r0, normal, value):
-        """Fill rows ``r0..`` whose first two entries are (px, py) coefficients."""
-        m = len(normal)
-        vals[self._pair_slots[r0 : r0 + m]] = normal
-        bound[r0 : r0 + m] = value
-
-    def _rows_at(self, vals, bound, rows, idx, normal, value):
-        """Like :meth:`_point_rows` for rows ``rows`` with first slots ``idx`` (rows, 2)."""
-        vals[idx] = normal
-        bound[rows] = value
+    def _warm_start(self, U: np.ndarray, X: np.ndarray, eps: np.ndarray | None = None):
+        """The QP's primal start: the controls and the roll-out (and ``|e_i|``, "2015")."""
+        N = self.s.horizon
+        xw = np.zeros(self.nv)
+        xw[: 2 * N] = U.ravel()
+        xw[self.ix : self.ix + 4 * N] = X[1:].ravel()
+        if eps is not None:
+            xw[self.i_eps : self.i_eps + N] = eps
+        return xw
 
     def _index_rows(self) -> None:
         """Slots of the (px, py) entries of every row, of the dynamics and epigraph rows."""
@@ -622,7 +683,16 @@ class UnicycleSQP:
             raise AssertionError("checked rows must have one speed or two position entries")
         if len(self.dyn_lin):
             self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
-            self._dyn_cols = tuple(self._dyn_idx.T.copy())
+            self._dyn_cols = tuple(_as_slice(c) for c in self._dyn_idx.T)
+        N = self.s.horizon
+        self._pair_view = {
+            r0: self._pair_slots[r0 : r0 + N]
+            for r0 in (self.r_safe, self.r_clo, self.r_chi)
+            if r0 >= 0
+        }
+        self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
+        i = np.arange(N)
+        self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
         if self.r_epi >= 0:
             N = self.s.horizon
             f = first[self.r_epi : self.r_epi + 2 * N]
@@ -632,8 +702,8 @@ class UnicycleSQP:
     def _obstacle_rows(self, near: np.ndarray):
         """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
         N = self.s.horizon
-        pt = (self.r_obs_pt + near[:, None] * N + np.arange(N)).ravel()
-        seg = (self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))).ravel()
+        pt = self.r_obs_pt + near[:, None] * N + np.arange(N)  # (kn, N)
+        seg = self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))
         return (pt, self._pair_slots[pt]), (seg, self._pair_slots[seg])
 
     # -- evaluation -------------------------------------------------------------------
