@@ -457,15 +457,20 @@ def test_separation_and_rollout_equal_the_replaced_code_in_closed_loop(monkeypat
         calls["separation"] += 1
         return out
 
-    def checked_rollout(state, controls, dt):
-        out = rollout(state, controls, dt)
-        assert same(out, plain_rollout(state, controls, dt))
+    clipped_rollout = sqp.UnicycleSQP._clipped_rollout
+
+    def checked_rollout(self, state, rows):
+        # the SQP's own roll-out (one loop with the clipping) against the replaced rollout
+        # of the clipped controls, and the new rollout against the replaced one
+        U, X, Ul, Xl = clipped_rollout(self, state, rows)
+        assert same(X, plain_rollout(state, U, self.s.dt))
+        assert same(rollout(state, U, self.s.dt), plain_rollout(state, U, self.s.dt))
         calls["rollout"] += 1
-        return out
+        return U, X, Ul, Xl
 
     for mod in (sqp, greedy):
         monkeypatch.setattr(mod, "separation", checked_separation)
-    monkeypatch.setattr(sqp, "rollout", checked_rollout)
+    monkeypatch.setattr(sqp.UnicycleSQP, "_clipped_rollout", checked_rollout)
     for planner in (MPCPlanner(objective="2014"), GreedyPlanner()):
         sim = FieldSimulator()
         world = sim.reset(
