@@ -110,7 +110,7 @@ def _qp_clock():
 
 def split(participants: int, study: Path) -> None:
     """Print the CPU seconds of each component class's per-step method (module docstring)."""
-    from hristudy.core.executor import ExecutorConfig, session_components
+    from hristudy.core.executor import ExecutorConfig
     from hristudy.core.run import run_study
     from hristudy.core.study.resolve import resolve_study
     from hristudy.plugins.mpc.qp import QPSolver
@@ -134,7 +134,7 @@ def split(participants: int, study: Path) -> None:
         setattr(owner, name, wrapper)
         patched.append((owner, name, original))
 
-    for cls in session_components(plan.sessions, plan.plugins):
+    for cls in plan.plugins.session_classes(plan.sessions):
         for name in ("step", "update", "predict", "plan"):
             owner = next((c for c in cls.__mro__ if name in c.__dict__), None)
             done = any(o is owner and n == name for o, n, _ in patched)

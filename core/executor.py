@@ -280,18 +280,6 @@ class _Pool:
 _PRELOAD = ("hristudy.core.session", "hristudy.core.registry")
 
 
-def session_components(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[type]:
-    """The component and metric classes ``sessions`` use, each once, in order."""
-    registry = plugins.registry
-    found: dict[type, None] = {}
-    for spec in sessions:
-        choices = [("simulator", spec.world), *spec.condition.components.items()]
-        choices += [("metric", metric) for metric in spec.metrics]
-        for kind, choice in choices:
-            found[registry.get(kind, choice.name)] = None
-    return list(found)
-
-
 def _preload(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[str]:
     """Modules for the fork server to import once, so that no worker imports them again.
 
@@ -304,7 +292,7 @@ def _preload(sessions: Sequence[SessionSpec], plugins: Plugins) -> list[str]:
     """
     libraries = [
         name
-        for name in plugins.libraries(session_components(sessions, plugins))
+        for name in plugins.libraries(plugins.session_classes(sessions))
         if name in sys.modules and type(sys.modules[name]).__name__ != "_LazyModule"
     ]
     modules = [

@@ -218,7 +218,6 @@ class Recorder:
 
     def __init__(self, steps: int, readings: int, controls: int) -> None:
         self.capacity = {"truth": steps, "reading": readings, "control": controls}
-        self._steps, self._readings = steps, readings
         self.n_truth = self.n_reading = self.n_estimate = self.n_control = self.n_prediction = 0
         self.t = np.empty(steps)
         self.collision = np.zeros(steps, dtype=bool)
@@ -248,16 +247,11 @@ class Recorder:
 
     def add_truth(self, truth: Truth) -> None:
         """Record one simulator step's ground truth."""
-        i, cap = self.n_truth, self._steps
+        i, cap = self.n_truth, self.capacity["truth"]
         self.t[i] = truth.t
         self.collision[i] = truth.collision
-        human, robot = self.human.data, self.robot.data
-        if human is None or robot is None or truth.human is None or truth.robot is None:
-            self.human.put(i, truth.human, cap)
-            self.robot.put(i, truth.robot, cap)
-        else:  # the buffers exist: copy (as _Rows.put does)
-            human[i] = truth.human
-            robot[i] = truth.robot
+        self.human.put(i, truth.human, cap)
+        self.robot.put(i, truth.robot, cap)
         extra, task = truth.extra, truth.task
         if extra or self._extra.rows:
             self._extra.put(extra, i, cap)
@@ -271,22 +265,17 @@ class Recorder:
         i = self.n_reading
         self.reading_t[i] = observation.t
         self.reading_arrival[i] = arrival
-        self.reading_z.put(i, observation.z, self._readings)  # None: a NaN row
+        self.reading_z.put(i, observation.z, self.capacity["reading"])  # None: a NaN row
         self.n_reading = i + 1
 
     def add_estimate(self, estimate: Estimate) -> None:
         """Record an estimate."""
-        i, cap = self.n_estimate, self._readings
+        i, cap = self.n_estimate, self.capacity["reading"]
         if i == 0:
             self.first_estimate = estimate
         self.est_t[i] = estimate.t
-        mean, cov = self.est_mean.data, self.est_cov.data
-        if mean is None or cov is None or estimate.mean is None or estimate.cov is None:
-            self.est_mean.put(i, estimate.mean, cap)
-            self.est_cov.put(i, estimate.cov, cap)
-        else:  # the buffers exist: copy (as _Rows.put does)
-            mean[i] = estimate.mean
-            cov[i] = estimate.cov
+        self.est_mean.put(i, estimate.mean, cap)
+        self.est_cov.put(i, estimate.cov, cap)
         self.est_modes.put(i, estimate.mode_probs, cap)
         self.n_estimate = i + 1
 

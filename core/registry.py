@@ -309,6 +309,17 @@ class Plugins:
         key = ("requires", names, libraries)
         return dict(_cached(key, lambda: _requirements(names, libraries)))
 
+    def session_classes(self, sessions: Iterable[Any]) -> list[type]:
+        """The component and metric classes ``sessions`` (:class:`~.spec.SessionSpec`) use,
+        each once, in order."""
+        found: dict[type, None] = {}
+        for spec in sessions:
+            choices = [("simulator", spec.world), *spec.condition.components.items()]
+            choices += [("metric", metric) for metric in spec.metrics]
+            for kind, choice in choices:
+                found[self.registry.get(kind, choice.name)] = None
+        return list(found)
+
     def libraries(self, components: Iterable[type]) -> list[str]:
         """Names of the modules outside the standard library and hristudy that the modules
         of ``components`` (and of their bases, and of the plugin package that registered

@@ -37,7 +37,6 @@ import pandas as pd
 
 from . import __version__
 from .columns import BASE_COLUMNS
-from .executor import session_components
 from .session import SessionResult
 from .spec import SessionSpec
 from .study.resolve import StudyPlan
@@ -321,8 +320,7 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
     failures = []
     metric_names: set[str] = set()
     for spec in plan.sessions:
-        key = spec.key  # a hash of the whole specification: computed once
-        meta = run.read_session(key)
+        meta = run.read_session(spec.key)
         if meta is None or meta["error"] is not None:
             failures.append(
                 {
@@ -343,7 +341,7 @@ def episodes_table(plan: StudyPlan, run: RunFolder) -> tuple[pd.DataFrame, list[
                 "trial": trial,
                 "excluded": "",
                 "excluded_from": "",
-                "series_file": f"sessions/{key}/trial-{trial}.npz",
+                "series_file": f"sessions/{spec.key}/trial-{trial}.npz",
             }
             row |= {f: spec.condition.levels.get(f, "") for f in plan.factors}
             row |= values
@@ -435,7 +433,7 @@ def manifest(
     import importlib.metadata
 
     study_folder = plan.source.resolve().parent if plan.source else None
-    libraries = plan.plugins.dependencies(session_components(plan.sessions, plan.plugins))
+    libraries = plan.plugins.dependencies(plan.plugins.session_classes(plan.sessions))
     return {
         "study": plan.name,
         "seed": plan.file.study.seed,

@@ -11,6 +11,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from functools import cached_property
 from typing import Any
 
 from . import __version__
@@ -81,10 +82,10 @@ class SessionSpec:
     versions: tuple[tuple[str, str], ...] = ()
     group: str = ""
 
-    @property
+    @cached_property
     def key(self) -> str:
         """Content hash of the resolved specification, with hristudy's and the plugin
         distributions' versions (a new plugin release re-runs the sessions on resume) and
-        the artifact files' hashes."""
+        the artifact files' hashes (computed once per specification)."""
         payload = json.dumps([__version__, asdict(self)], sort_keys=True, default=repr)
         return hashlib.sha256(payload.encode()).hexdigest()[:20]
