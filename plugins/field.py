@@ -433,7 +433,6 @@ class FieldSimulator(Simulator):
 
         for other in (_HUMAN, _OBSTACLE):
             space.on_collision(_ROBOT, other, begin=begin, separate=separate, data=other)
-        self._space = space
         # beyond these centre distances pymunk cannot report a contact (see _place)
         self._far_obstacle = p.robot_radius + p.contact_tolerance + _FAR_MARGIN
         self._far_human = self._far_obstacle + p.human_radius
@@ -463,7 +462,7 @@ class FieldSimulator(Simulator):
             self._human_body.position = (hx, hy)
             self._robot_body.position = (rx, ry)
             # positions are set directly, so pymunk must not integrate velocities on top
-            self._space.step(max(step_dt, 1e-6))
+            self._scene.space.step(max(step_dt, 1e-6))
         clearance = distance - self.params.robot_radius
         self._human_xy = (hx, hy)
         c_h = touching[_HUMAN] > 0
@@ -560,10 +559,11 @@ class FieldSimulator(Simulator):
     # -- pickling (pymunk spaces with Python callbacks do not pickle) -------------------------
 
     def __getstate__(self) -> dict[str, Any]:
-        skip = {"_space", "_scene", "_human_body", "_robot_body", "_truth", "_timeline"}
-        skip.update(("_sensor_rng", "_noise"))
+        skip = {
+            "_scene", "_human_body", "_robot_body", "_truth", "_timeline", "_sensor_rng", "_noise"
+        }  # fmt: skip
         state = {k: v for k, v in self.__dict__.items() if k not in skip}
-        state["_space"] = state["_scene"] = None
+        state["_scene"] = None
         return state
 
 
