@@ -164,17 +164,15 @@ class _Prepared:
         # support constants: centre as (xy, ks, 1) to multiply the stacked (cos, sin)
         self.c_t = np.ascontiguousarray(c.T[:, :, None])  # (2, ks, 1)
         self._pairs: dict[int, np.ndarray] = {}
-        # ball and sector rows as slices where they are contiguous (cheaper assembly)
+        # ball and sector rows as slices where they are evenly spaced (cheaper assembly)
         self.ball_rows = _as_slice(self.ball)
         self.sector_rows = _as_slice(self.sector)
-        # balls then sectors (True) or sectors then balls (False), each a run, no polygons:
-        # the rows are the two results one after the other; None: assemble by index
+        # balls then sectors (True) or sectors then balls (False), each a run of consecutive
+        # rows, no polygons: the rows are the two results one after the other; None: assemble
+        # by index
         self.blocks: bool | None = None
-        if len(self.ball) and len(self.sector) and not shapes.polygons:
-            if self.ball[-1] < self.sector[0] and isinstance(self.ball_rows, slice):
-                self.blocks = isinstance(self.sector_rows, slice) or None
-            elif self.sector[-1] < self.ball[0] and isinstance(self.sector_rows, slice):
-                self.blocks = False if isinstance(self.ball_rows, slice) else None
+        if not shapes.polygons and _is_run(self.ball) and _is_run(self.sector):
+            self.blocks = bool(self.ball[0] < self.sector[0])
 
     def pairs(self, m: int) -> np.ndarray:
         """``arange(ks m)``, cached per ``m``."""
@@ -185,10 +183,20 @@ class _Prepared:
 
 
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
-    """``idx`` as a slice when it is a non-empty run of consecutive integers."""
-    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
-        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    """``idx`` as a slice when its entries rise by a fixed step (a cheaper index), else
+    itself; indexing with either selects the same elements."""
+    if len(idx) == 1:
+        return slice(int(idx[0]), int(idx[0]) + 1)
+    if len(idx) >= 2:
+        step = int(idx[1] - idx[0])
+        if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+            return slice(int(idx[0]), int(idx[-1]) + 1, step)
     return idx
+
+
+def _is_run(idx: np.ndarray) -> bool:
+    """``idx`` (rising) is a non-empty run of consecutive integers."""
+    return len(idx) > 0 and isinstance(s := _as_slice(idx), slice) and s.step in (None, 1)
 
 
 def _sector_support(center, radius, start, span, phi):

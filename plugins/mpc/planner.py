@@ -283,11 +283,8 @@ class MPCParams(ParamSchema):
         value = getattr(self, key)
         if value is not None:
             return value
-        if key in PAPER:
-            return SAFE[key] if self.preset == "safe" else PAPER[key]
-        if self.preset == "safe" and key in SAFE:
-            return SAFE[key]
-        return PRESETS[self.objective][key]
+        preset = SAFE if self.preset == "safe" else PAPER
+        return preset[key] if key in preset else PRESETS[self.objective][key]
 
 
 def fallback_action(

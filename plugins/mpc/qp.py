@@ -7,9 +7,10 @@ Back ends:
 
 - ``"daqp"`` (default of the MPC): DAQP, a dual active-set solver for dense QPs. At the
   MPC's size (N = 5: 40 variables, 102 rows) an active-set method ends on the exact
-  solution of its active set in a few dozen pivots, where ADMM needs hundreds of
-  iterations to reach 1e-6: DAQP's solves take about a seventh of OSQP's. The dense
-  matrices are filled in place from the slot values (no sparse conversion per solve).
+  solution of its active set after a few changes of the active set, where ADMM needs
+  hundreds of iterations to reach 1e-6 (``bench/bench_mpc.py`` prints both counts and
+  times). The dense matrices are filled in place from the slot values (no sparse
+  conversion per solve).
 - ``"osqp"``: the OSQP API directly (set up once, then ``update``: OSQP factorises the KKT
   structure once).
 - any other name: ``qpsolvers.solve_qp`` after converting the two-sided rows to
@@ -125,13 +126,13 @@ class _Dense:
         self._A_flat[self._A_at] = A_vals
         return self.H, self.A
 
-    def bounds(self, lo: np.ndarray, up: np.ndarray, inf: float, equality: int):
-        """``lo``, ``up`` clipped to ``+-inf`` and the sense flags (``equality`` where
+    def bounds(self, lo: np.ndarray, up: np.ndarray):
+        """``lo``, ``up`` clipped to DAQP's ``+-1e30`` and the sense flags (equality where
         ``lo == up``, else 0), in the reused arrays."""
-        np.maximum(lo, -inf, out=self.lo)
-        np.minimum(up, inf, out=self.up)
+        np.maximum(lo, -_DAQP_INF, out=self.lo)
+        np.minimum(up, _DAQP_INF, out=self.up)
         np.equal(self.lo, self.up, out=self.eq)
-        np.multiply(self.eq, equality, out=self.sense, dtype=np.int32)
+        np.multiply(self.eq, _DAQP_EQUALITY, out=self.sense, dtype=np.int32)
         return self.lo, self.up, self.sense
 
 
@@ -201,15 +202,16 @@ class QPSolver:
         self._osqp = None
         self._ext = None
         self._dense = None  # DAQP's dense H, A and the slots' coordinates
+        self._second = second_solver  # checked when first needed (importing qpsolvers is slow)
         self.n_retries = 0
         self.n_failures = 0
         self.n_second = 0
         self.solve_time = 0.0
-        self._second = second_solver  # checked when first needed (importing qpsolvers is slow)
-        """Seconds spent inside OSQP's solve (its own ``solve_time`` plus set-up/update)."""
+        """Seconds spent inside the solvers: ``daqp.solve`` calls, OSQP's own ``run_time``
+        (set-up, update, solve, polish), Clarabel's calls."""
 
     def reset_counts(self) -> None:
-        """Zero ``n_retries``, ``n_failures`` and ``solve_time``."""
+        """Zero ``n_retries``, ``n_second``, ``n_failures`` and ``solve_time``."""
         self.n_retries = self.n_failures = self.n_second = 0
         self.solve_time = 0.0
 
@@ -250,9 +252,9 @@ class QPSolver:
         if self._dense is None:
             self._dense = _Dense(self.P, self.P_perm, self.A, self.A_perm)
         H, A = self._dense.fill(P_vals, A_vals)
-        lo, up, sense = self._dense.bounds(lo, up, _DAQP_INF, _DAQP_EQUALITY)
+        lo_d, up_d, sense = self._dense.bounds(lo, up)
         start = time.perf_counter()
-        x, _, flag, info = daqp.solve(H, q, A, up, lo, sense, primal_tol=self.eps)
+        x, _, flag, info = daqp.solve(H, q, A, up_d, lo_d, sense, primal_tol=self.eps)
         self.solve_time += time.perf_counter() - start
         if flag == 1:  # x and lam are new arrays per call
             return QPResult("solved", np.asarray(x), np.asarray(info["lam"]), info["iterations"])
@@ -263,8 +265,7 @@ class QPSolver:
         self.P.data[self.P_perm] = P_vals
         self.A.data[self.A_perm] = A_vals
         x0 = x0() if callable(x0) else x0
-        return self._solve_osqp(q, np.where(lo <= -_DAQP_INF, -INF, lo),
-                                np.where(up >= _DAQP_INF, INF, up), x0, None)  # fmt: skip
+        return self._solve_osqp(q, lo, up, x0, None)
 
     def _solve_osqp(self, q, lo, up, x0, y0) -> QPResult:
         import osqp

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from .geometry import Shapes, separation, support
+from .geometry import Shapes, _as_slice, separation, support
 from .problem import Problem, Settings, SQPResult
 from .qp import INF, Pattern, QPSolver
 
@@ -51,15 +51,6 @@ def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
     grid = np.zeros((shapes.count, len(phi)))
     grid[k, np.arange(len(phi))] = phi
     return support(shapes, grid)[k, np.arange(len(phi))]
-
-
-def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
-    """``idx`` as a slice when its entries are equally spaced (a cheaper index), else itself."""
-    if len(idx) >= 2:
-        step = int(idx[1] - idx[0])
-        if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
-            return slice(int(idx[0]), int(idx[-1]) + 1, step)
-    return idx
 
 
 def _max_abs_change(new: list[list[float]], old: list[list[float]]) -> float:
@@ -412,7 +403,6 @@ class UnicycleSQP:
         """Coefficients and bounds of the checked distance rows as last built."""
         coef = A_vals[self._chk_slots]
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
-        self._chk_a = coef
         self._chk_a0, self._chk_a1 = coef[0], coef[1]
         self._chk_lo = lo[self._chk_rows]
         self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
@@ -592,11 +582,9 @@ class UnicycleSQP:
         rx, ry = rel[:, 0], rel[:, 1]
         dist = np.hypot(rx, ry)
         away = rel / np.maximum(dist, 1e-9)[:, None]
-        for d in dist.tolist():
-            if not d > 1e-9:  # on the human (or NaN): the heading's direction
-                on = ~(dist > 1e-9)
-                away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
-                break
+        on = ~(dist > 1e-9)  # on the human (or NaN): the heading's direction
+        if on.any():
+            away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
         nh = away[:, 0] * self._Hx + away[:, 1] * self._Hy
         c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
         vals[self._pair_view[self.r_safe]] = away
@@ -694,7 +682,6 @@ class UnicycleSQP:
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
         if self.r_epi >= 0:
-            N = self.s.horizon
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
             self._epi_idx = (pair[:N].ravel(), pair[N:].ravel())

@@ -211,9 +211,9 @@ class _Swept:
         if not self.goals:
             return check
         worst = check.clearance - check.required
+        r_g = self.speed * (self.dt + t_stop) + self.contact  # the same for every goal
         for g, first in self.goals:
             c_g = min(first, segment_distance(g, p1, stop))
-            r_g = self.speed * (self.dt + t_stop) + self.contact
             if c_g - r_g < worst:
                 worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
         return check

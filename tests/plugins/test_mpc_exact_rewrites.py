@@ -40,7 +40,6 @@ from hristudy.plugins.mpc.scene import Limits, human_reference, label_indices, r
 from hristudy.plugins.mpc.yielding import (
     Hazard,
     YieldCheck,
-    brake_control,
     check_control,
     filter_control,
 )
@@ -266,26 +265,6 @@ def plain_check_control(
         if c_g - r_g < worst:
             worst, check = c_g - r_g, YieldCheck(clearance=c_g, required=r_g)
     return check
-
-
-def plain_filter_control(
-    robot: np.ndarray, u: np.ndarray, hazard: Hazard, limits: Limits, dt: float, iters: int = 30
-) -> tuple[np.ndarray, int]:
-    """The replaced code."""
-
-    def ok(a: float) -> bool:
-        return plain_check_control(robot, np.array([a, u[1]]), hazard, limits, dt).ok
-
-    if ok(float(u[0])):
-        return np.asarray(u, float).copy(), 0
-    brake = brake_control(robot, u, limits, dt)
-    lo, hi = float(brake[0]), float(u[0])
-    if lo >= hi or not ok(lo):
-        return brake, 2
-    for _ in range(iters):  # invariant: ok(lo), not ok(hi)
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return np.array([lo, float(u[1])]), 1
 
 
 class PlainGreedy(GreedyPlanner):
@@ -570,7 +549,11 @@ def test_greedy_plans_equal_the_replaced_code(seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_yield_check_and_filter_equal_the_replaced_code(seed):
+def test_yield_check_and_filter_equal_the_replaced_code(seed, monkeypatch):
+    # filter_control's bisection is unchanged, only the check it calls was rewritten: the
+    # filter with the replaced check in its place must give the same control
+    from hristudy.plugins.mpc import yielding
+
     rng = np.random.default_rng(seed)
     lim = Limits((-3.0, 1.0), (-0.5, 0.5), 0.5, 0.3)
     for _ in range(200):
@@ -585,5 +568,12 @@ def test_yield_check_and_filter_equal_the_replaced_code(seed):
         u = np.array([rng.uniform(-3.0, 1.0), rng.uniform(-0.5, 0.5)])
         assert same(check_control(robot, u, hazard, lim, 0.5),
                     plain_check_control(robot, u, hazard, lim, 0.5))  # fmt: skip
-        assert same(filter_control(robot, u, hazard, lim, 0.5),
-                    plain_filter_control(robot, u, hazard, lim, 0.5))  # fmt: skip
+        got = filter_control(robot, u, hazard, lim, 0.5)
+
+        def replaced(_swept, a, robot=robot, u=u, hazard=hazard):
+            return plain_check_control(robot, np.array([a, u[1]]), hazard, lim, 0.5)
+
+        with monkeypatch.context() as m:
+            m.setattr(yielding._Swept, "check", replaced)
+            want = filter_control(robot, u, hazard, lim, 0.5)
+        assert same(got, want)

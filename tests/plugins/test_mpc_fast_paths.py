@@ -345,7 +345,7 @@ def test_daqp_dense_matrices_and_bounds_equal_the_sparse_ones():
     np.testing.assert_array_equal(Ad, qp.A.toarray())
     lo = np.array([-INF, 0.0, 1.0, -2.0, 3.0])
     up = np.array([INF, 0.0, 2.0, -2.0, INF])
-    blo, bup, sense = dense.bounds(lo, up, _DAQP_INF, _DAQP_EQUALITY)
+    blo, bup, sense = dense.bounds(lo, up)
     want_lo, want_up = np.maximum(lo, -_DAQP_INF), np.minimum(up, _DAQP_INF)
     assert _same_bits(blo, want_lo) and _same_bits(bup, want_up)
     assert _same_bits(sense, np.where(want_lo == want_up, _DAQP_EQUALITY, 0).astype(np.int32))
