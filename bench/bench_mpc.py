@@ -10,7 +10,7 @@ OSQP) it prints the time per plan beside the time spent inside the QP solver (is
 goal for OSQP: a plan at most 2x the solver's time; the ratio of the means, and the median
 of the per-plan ratios, which a plan preempted by other jobs on a loaded machine moves
 less), the speed ratio against IPOPT (goal: SQP >= 3x faster) and the cost difference
-(goal: within 1 %).
+(goal: within 1 %), and the solver's own iterations per QP.
 
 Run: ``.venv/bin/python bench/bench_mpc.py [--steps 80] [--objective 2014] [--solver daqp]
 [--ipopt-tol T]``
@@ -56,6 +56,15 @@ def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None)
     dt, N = mpc.params.dt, mpc.params.horizon
     robot = np.array([6.67, 3.33, 0.0, 1.0])
     t_sqp, t_qp, t_ipopt, rel, iters, skipped = [], [], [], [], [], 0
+    qp_iters = []  # the QP solver's own iterations (ADMM steps, active-set changes) per QP
+    qp, qp_solve = mpc._sqp.qp, mpc._sqp.qp.solve
+
+    def counted(*args, **kwargs):
+        result = qp_solve(*args, **kwargs)
+        qp_iters.append(result.iters)
+        return result
+
+    qp.solve = counted
     U_ref = np.zeros((N, 2))
     for k in range(steps):
         t = k * dt
@@ -89,6 +98,9 @@ def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None)
     print(f"  inside {name}: mean {tq.mean():7.2f} ms per plan; plan / solver time "
           f"{ts.mean() / tq.mean():.2f}x  (median over plans {np.median(ts / tq):.2f}x); "
           f"outside the solver {ts.mean() - tq.mean():.2f} ms per plan")  # fmt: skip
+    lo, med, hi = np.percentile(qp_iters, [10, 50, 90])
+    print(f"  {name} iterations per QP: median {med:.0f} (10-90 %: {lo:.0f}-{hi:.0f}), "
+          f"{len(qp_iters)} QPs")  # fmt: skip
     print(f"  IPOPT    : mean {ti.mean():7.2f} ms  median {np.median(ti):7.2f} ms  "
           f"max {ti.max():7.2f} ms")  # fmt: skip
     print(f"  ratio IPOPT/SQP (mean time): {ti.mean() / ts.mean():.2f}x  (goal >= 3x)")
