@@ -297,9 +297,15 @@ class Parameterised:
         try:
             return cls.Params(**params)
         except ValidationError as exc:
-            where = where or f"{cls.kind} {cls.name!r}"
+            where = cls.parameter_place(where)
             fields = list(cls.Params.model_fields)
             raise ParameterError(format_validation_error(exc, where, lambda _: fields)) from None
+
+    @classmethod
+    def parameter_place(cls, where: str = "") -> str:
+        """The place :class:`ParameterError` lines name: ``where``, or this component's kind
+        and name when it is empty."""
+        return where or f"{cls.kind} {cls.name!r}"
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any], where: str = "") -> Self:

@@ -285,7 +285,7 @@ class FieldSimulator(Simulator):
             With ``where.key: problem`` lines naming the offending key.
         """
         p = super().validate_params(params, where)
-        where = where or f"{cls.kind} {cls.name!r}"
+        where = cls.parameter_place(where)
         try:
             cls._layout(p)
         except _LayoutError as exc:

@@ -327,7 +327,7 @@ class ArmObserverSimulator(ArmSimulator):
         p = super().validate_params(params, where)
         plane_x = p.lattice_centre[0]
         if p.observer_eye is not None and abs(p.observer_eye[0] - plane_x) < _EYE_OFF_PLANE:
-            where = where or f"{cls.kind} {cls.name!r}"
+            where = cls.parameter_place(where)
             raise ParameterError(
                 [
                     f"{where}.observer_eye: must be at least {_EYE_OFF_PLANE:g} m off the goal "

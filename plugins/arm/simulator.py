@@ -66,7 +66,6 @@ from hristudy.core.params import ParameterError, ParamSchema, param
 from hristudy.core.types import Action, Participant, Polygon, Truth, World
 
 from .lattice import (
-    CONFIGURATIONS,
     DEFAULT_CENTRE,
     DEFAULT_SPACING,
     cell_positions,
@@ -215,7 +214,7 @@ class ArmSimulator(Simulator):
             With ``where.key: problem`` lines naming the offending key.
         """
         p = super().validate_params(params, where)
-        where = where or f"{cls.kind} {cls.name!r}"
+        where = cls.parameter_place(where)
         problems = []
         if p.mounting_deg is not None and p.mounting_deg not in (0.0, 180.0):
             problems.append(f"{where}.mounting_deg: must be 0 or 180, got {p.mounting_deg:g}")
@@ -230,8 +229,9 @@ class ArmSimulator(Simulator):
             problems.append(f"{where}.goal_cells: cells are [column, row] in 0..2, got {bad}")
         if problems:
             raise ParameterError(problems)
-        if lattice:
-            n = len(CONFIGURATIONS[p.goal_config]) if p.goal_config else len(p.goal_cells)
+        cells = _lattice_cells(p)
+        if cells is not None:
+            n = len(cells)
         else:
             n = len(p.goals) if p.goals else len(MODELS[p.model].goals)
         problems = [
