@@ -24,6 +24,7 @@ The ``cv`` and ``arma`` predictors' process noise of a step of ``dt`` seconds is
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections import deque
@@ -47,16 +48,13 @@ _POS = slice(0, 3, 2)  # x, y in LABELS order
 _TIME_TOL = 1e-9
 
 
-_INDEX_CACHE: dict[tuple[str, ...], np.ndarray | None] = {}
-
-
 def _state_index(estimate: Estimate) -> np.ndarray | None:
     """Indices that reorder the estimate's state to ``(x, vx, y, vy)``; None if it is in order."""
-    labels = estimate.labels or LABELS
-    try:
-        return _INDEX_CACHE[labels]
-    except (KeyError, TypeError):
-        pass
+    return _order(tuple(estimate.labels or LABELS))
+
+
+@functools.lru_cache(maxsize=64)
+def _order(labels: tuple[str, ...]) -> np.ndarray | None:
     try:
         idx = np.array([labels.index(name) for name in LABELS])
     except ValueError:
@@ -64,9 +62,8 @@ def _state_index(estimate: Estimate) -> np.ndarray | None:
             f"estimate labels {labels!r} lack one of {LABELS!r}; the predictors need a "
             "position-velocity estimate (estimate:position-velocity2d)"
         ) from None
-    if isinstance(labels, tuple) and len(_INDEX_CACHE) < 64:
-        _INDEX_CACHE[labels] = None if tuple(labels[:4]) == LABELS and len(labels) == 4 else idx
-    return idx
+    idx.flags.writeable = False  # shared by every caller
+    return None if labels == LABELS else idx
 
 
 def _reorder(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
@@ -116,10 +113,15 @@ def _propagate(
     return pos, Ps
 
 
+@functools.lru_cache(maxsize=64)  # a lead time takes the same few values all episode
 def _cv_step(dt: float, q_var: float, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (1, 4, 4)."""
+    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (1, 4, 4), read only
+    (shared by every caller)."""
     F = cv_matrix(dt)[None]
-    return F, F.transpose(0, 2, 1), process_noise(dt, q_var, period)[None]
+    Q = process_noise(dt, q_var, period)[None]
+    for a in (F, Q):
+        a.flags.writeable = False
+    return F, F.transpose(0, 2, 1), Q
 
 
 class CVPredictor(Predictor):
@@ -140,7 +142,6 @@ class CVPredictor(Predictor):
         super().__init__(**params)
         p = self.params
         self._step = _cv_step(p.step, p.q_sigma**2, p.period)
-        self._leads: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def reset(self, *, rng: np.random.Generator, participant: Participant, world: World) -> None:
         """Nothing to forget: the predictor is stateless."""
@@ -163,11 +164,7 @@ class CVPredictor(Predictor):
         p = self.params
         x, P = _reorder(estimate)
         lead = _lead_time(estimate, t)
-        lead_step = self._leads.get(lead)
-        if lead_step is None:  # the lead is the same few values all episode: build once
-            if len(self._leads) >= 64:
-                self._leads.clear()
-            lead_step = self._leads[lead] = _cv_step(lead, p.q_sigma**2, p.period)
+        lead_step = _cv_step(lead, p.q_sigma**2, p.period)
         pos, Ps = _propagate(x[None], P[None], lead_step, self._step, p.horizon)
         return Prediction(t=float(t), dt=p.step, mean=pos[:, 0], cov=Ps[:, 0])
 

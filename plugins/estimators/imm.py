@@ -99,9 +99,8 @@ class _IMMBase(Estimator):
         self._P = np.broadcast_to(self._p0_matrix(), (self._m, self._d, self._d)).copy()
         # two-mode path: the corrected (x, P) of both modes side by side in one (2, d + d*d)
         # buffer, so that mixing is one matrix product (bit for bit the two separate ones);
-        # _in_xp says that _x and _P hold the buffer's values
+        # (_correct2 writes there; _x and _P are then views of it)
         self._xp = np.empty((self._m, self._d * (self._d + 1)))
-        self._in_xp = False
 
     def _p0_matrix(self) -> np.ndarray:
         P0 = self.params.p0 * np.eye(self._d)
@@ -151,7 +150,6 @@ class _IMMBase(Estimator):
                     model=self.model,
                 )
             self._t = t
-            self._in_xp = False
             self._x[:] = 0.0
             self._x[:, 0] = z[0]
             self._x[:, 2] = z[1]
@@ -173,7 +171,6 @@ class _IMMBase(Estimator):
     def _predict(self, dt, M, F, Ft, Q, M_list) -> None:
         if self._fast2 and self._m == 2 and F is not None:
             return self._predict2(M_list, F, Ft, Q)
-        self._in_xp = False
         x, P, mu = self._x, self._P, self._mu
         cbar = mu @ M  # cbar_j = sum_i p_ij mu_i
         wt = (M * mu[:, None]).T  # wt[j, i] = p_ij mu_i
@@ -202,7 +199,7 @@ class _IMMBase(Estimator):
         w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
         w01, w11 = (m01 * mu0 / c1, m11 * mu1 / c1) if c1 > 0.0 else (0.0, 1.0)
         wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
-        if self._in_xp:  # both in the buffer: one product
+        if self._x.base is self._xp and self._P.base is self._xp:  # both in it: one product
             mixed = wt @ self._xp
             xm, Pm = mixed[:, : self._d], mixed[:, self._d :].reshape(P.shape)
         else:
@@ -214,10 +211,8 @@ class _IMMBase(Estimator):
         self._x = (F @ xm[:, :, None])[:, :, 0]
         self._P = F @ Pm @ Ft + Q
         self._mu = np.array([c0, c1])
-        self._in_xp = False
 
     def _correct(self, z) -> None:
-        self._in_xp = False
         x, P = self._x, self._P
         PHt = P[:, :, _POS]  # (m, d, 2)
         S = PHt[:, _POS, :] + self._R  # (m, 2, 2)
@@ -262,7 +257,7 @@ class _IMMBase(Estimator):
         np.add(x, (K @ y)[:, :, 0], out=x_new)
         P = P - K @ PHt.transpose(0, 2, 1)
         np.multiply(0.5, P + P.transpose(0, 2, 1), out=P_new)
-        self._x, self._P, self._in_xp = x_new, P_new, True
+        self._x, self._P = x_new, P_new
         qa, qb = (y.transpose(0, 2, 1) @ Si @ y).ravel().tolist()
         la, lb = np.log(np.array([det_a, det_b])).tolist()
         la, lb = -0.5 * (qa + la), -0.5 * (qb + lb)
