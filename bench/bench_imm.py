@@ -8,7 +8,7 @@ copies). Each side is timed best-of-5 and the outputs are checked to agree. Goal
 The second table times the predictors (horizon 5 x 0.5 s, the accompany study's) on the
 filtered estimates: our ``cv`` and ``imm`` ``predict`` against the same propagation with
 filterpy (``KalmanFilter.predict()`` per step and mode from a copy of the state, then the
-eq. (4a) mixture), outputs checked to agree.
+eq. (4a) mixture); each line prints the largest difference of the last prediction.
 """
 
 from __future__ import annotations
