@@ -6,10 +6,13 @@ time limit), survive a worker killed by the operating system (its session fails 
 died", a new worker takes its place and the other sessions finish), and leave no worker
 behind when the main process is interrupted or killed.
 
-Workers are started with an explicit start method (``forkserver`` where the platform has
-it, else ``spawn``), so a new default of Python's changes nothing, and each worker builds
-its plugins once from the run's :class:`PluginConfig` (read in the main process, so the
-workers' environment does not matter) and checks they are the main process's. Results come
+Workers are started with an explicit start method, so a new default of Python's changes
+nothing: ``fork`` where it is safe (Linux, no other thread in this process, no library
+loaded whose thread pool a fork breaks), which makes a worker ready in milliseconds instead
+of the fork server's half second of imports; else ``forkserver`` where the platform has it,
+else ``spawn``. Each worker builds its plugins once from the run's :class:`PluginConfig`
+(read in the main process, so the workers' environment does not matter) and checks they
+are the main process's. Results come
 back to the main process, which alone writes files and shows progress. Sessions are
 deterministic functions of their specification, so every executor produces the same
 results.
@@ -35,7 +38,7 @@ from .registry import PluginConfig, Plugins
 from .session import SessionResult, run_session
 from .spec import SessionSpec
 
-__all__ = ["ExecutorConfig", "PluginConfig", "WorkerError", "execute"]
+__all__ = ["ExecutorConfig", "PluginConfig", "WorkerError", "execute", "fork_is_safe"]
 
 # Seconds a worker gets to exit after being asked before it is killed.
 _GRACE = 1.0
@@ -67,8 +70,9 @@ class ExecutorConfig:
         Seconds a session may take on the local pool; a session over it is stopped and
         fails with "timed out after N s".
     start_method : str | None
-        ``multiprocessing`` start method of the local pool; default ``forkserver`` where
-        available, else ``spawn``.
+        ``multiprocessing`` start method of the local pool; default (None): ``fork`` while
+        forking is safe (see :func:`fork_is_safe`; checked for every worker started), else
+        ``forkserver`` where available, else ``spawn``.
     """
 
     kind: str = "local"
@@ -89,25 +93,33 @@ def execute(
 
     ``plugins`` runs the sessions in this process; other processes build the same plugins
     from ``plugin_config`` (default: ``plugins.config``), and refuse to run when what they
-    build differs from ``plugins``.
+    build differs from ``plugins``. The local pool's workers are started by this call (so a
+    caller can start them before it starts threads of its own, e.g. a progress display,
+    and they can be forked); ``close()`` on the returned iterator stops them.
     """
     if not sessions:
-        return
+        return iter(())
     workers = config.workers or os.cpu_count() or 1
     plugin_config = (plugin_config or plugins.config or PluginConfig()).resolved()
     if config.kind == "dask":
-        yield from _dask(sessions, plugin_config, config, workers)
-    elif (workers == 1 or len(sessions) == 1) and config.session_timeout is None:
-        from threadpoolctl import threadpool_limits
+        return _dask(sessions, plugin_config, config, workers)
+    if (workers == 1 or len(sessions) == 1) and config.session_timeout is None:
+        return _in_process(sessions, plugins)
+    pool = _Pool(plugin_config, tuple(plugins.plugin_names()), workers, config)
+    pool.preload = _preload(sessions, plugins)
+    results = pool.run(sessions)
+    next(results)  # starts the workers; from here close() stops them
+    return results
 
-        with threadpool_limits(limits=1):
-            for spec in sessions:
-                yield spec, run_session(spec, plugins)
-    else:
-        pool = _Pool(plugin_config, tuple(plugins.plugin_names()), workers, config)
-        pool.preload = _preload(sessions, plugins)
-        with contextlib.closing(pool.run(sessions)) as results:
-            yield from results
+
+def _in_process(
+    sessions: Sequence[SessionSpec], plugins: Plugins
+) -> Iterator[tuple[SessionSpec, SessionResult]]:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        for spec in sessions:
+            yield spec, run_session(spec, plugins)
 
 
 def _chunks(sessions: Sequence[SessionSpec], workers: int, chunk: int | None) -> list[list]:
@@ -119,9 +131,31 @@ def _chunks(sessions: Sequence[SessionSpec], workers: int, chunk: int | None) ->
 # -- the local pool --------------------------------------------------------------------
 
 
+# Libraries whose native thread pools do not survive a fork once used (torch's OpenMP pool):
+# while one is loaded, workers start from the fork server instead.
+_FORK_UNSAFE = ("torch",)
+
+
+def fork_is_safe() -> bool:
+    """Whether a worker may be forked from this process now.
+
+    Only on Linux (on macOS system libraries are not fork-safe), only while no other Python
+    thread runs (a lock one holds, e.g. of a stream, would stay held in the child forever)
+    and none of the libraries in ``_FORK_UNSAFE`` is loaded. numpy's OpenBLAS threads are
+    fork-safe (OpenBLAS re-creates its pool in the child).
+    """
+    return (
+        sys.platform.startswith("linux")
+        and threading.active_count() == 1
+        and not any(name in sys.modules for name in _FORK_UNSAFE)
+    )
+
+
 def _start_method(config: ExecutorConfig) -> str:
     if config.start_method:
         return config.start_method
+    if fork_is_safe():
+        return "fork"
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
@@ -197,28 +231,35 @@ class _Pool:
         workers: int,
         config: ExecutorConfig,
     ) -> None:
-        self.ctx = multiprocessing.get_context(_start_method(config))
+        self.config = config
         self.plugin_config = plugin_config
         self.expected = expected
         self.size = workers
         self.timeout = config.session_timeout
         # Only this process holds the writing end: the workers see the reading end close
         # when it is gone, however it ended (a fork server would keep them alive otherwise).
-        self.lifeline, self._lifeline_w = self.ctx.Pipe(duplex=False)
+        self.lifeline, self._lifeline_w = multiprocessing.Pipe(duplex=False)
         self.preload = list(_PRELOAD)
+        self.methods: list[str] = []
+        """The start method of each worker started, in order."""
 
     def _spawn(self) -> _Worker:
-        return _Worker(self.ctx, self.plugin_config, self.expected, self.lifeline)
-
-    def run(self, sessions: Sequence[SessionSpec]) -> Iterator[tuple[SessionSpec, SessionResult]]:
-        if self.ctx.get_start_method() == "forkserver":
+        # Chosen per worker: a replacement started while a thread runs is not forked.
+        ctx = multiprocessing.get_context(_start_method(self.config))
+        if ctx.get_start_method() == "forkserver":
             # Imported once in the fork server, not in every worker (never __main__); takes
             # effect when this process starts its fork server, i.e. on its first pool.
-            self.ctx.set_forkserver_preload(self.preload)
+            ctx.set_forkserver_preload(self.preload)
+        self.methods.append(ctx.get_start_method())
+        return _Worker(ctx, self.plugin_config, self.expected, self.lifeline)
+
+    def run(self, sessions: Sequence[SessionSpec]) -> Iterator[tuple[SessionSpec, SessionResult]]:
+        """Start the workers, yield None, then ``(spec, result)`` pairs as sessions end."""
         queue = deque(sessions)
         pool = [self._spawn() for _ in range(min(self.size, len(sessions)))]
         failed_starts = 0
         try:
+            yield None  # started: the caller's close() now reaches the finally below
             while queue or any(w.spec is not None for w in pool):
                 _feed(pool, queue)
                 ready = set(
@@ -360,6 +401,8 @@ def _worker_main(conn: Any, config: PluginConfig, expected: tuple[str, ...], lif
     """A worker: build the plugins, then run the sessions sent until told to stop."""
     # Ctrl-C reaches the whole process group: the main process alone decides what to do.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A forked worker inherits the main process's SIGTERM handler: a worker just ends.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _exit_with_parent(lifeline)
     with contextlib.suppress(EOFError, OSError):  # the main process went away: just end
         _serve(conn, config, expected)

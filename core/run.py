@@ -94,11 +94,12 @@ def run_study(
     started = now()
     bar = _progress(console) if console is not None else nullcontext()
     failed = finished = 0
-    with _stopped_by_signals() as stop, bar as progress:
-        task = progress.add_task(plan.name, total=len(todo), failed=0) if progress else None
+    with _stopped_by_signals() as stop:
         try:
+            # the workers start before the progress display's thread: they can be forked
             results = execute(todo, plan.plugins, plugin_config, executor)
-            with contextlib.closing(results):
+            with contextlib.closing(results), bar as progress:
+                task = progress.add_task(plan.name, total=len(todo), failed=0) if progress else None
                 for spec, result in results:
                     folder.write_session(spec, result)
                     failed += result.error is not None

@@ -213,6 +213,11 @@ def _central(dist: Mapping[str, Any]) -> float:
     return float(dist["values"][0])
 
 
+# FieldSimulator._layout's results by parameter set (JSON); a raised _LayoutError is not kept.
+_LAYOUTS: dict[str, tuple[_Line | _Arc | _Pause, ...]] = {}
+_LAYOUTS_KEPT = 64
+
+
 class FieldSimulator(Simulator):
     """Human-accompanying scene of ``seeds/000_*`` on a 2-D field with pymunk contacts.
 
@@ -293,7 +298,24 @@ class FieldSimulator(Simulator):
         return p
 
     @staticmethod
-    def _layout(p: Any) -> list[_Line | _Arc | _Pause]:
+    def _layout(p: Any) -> tuple[_Line | _Arc | _Pause, ...]:
+        """The human's path pieces of parameters ``p``, checked against the obstacles.
+
+        A pure function of the parameters that takes milliseconds (the path is sampled
+        against every obstacle), needed when the parameters are validated and again when a
+        session builds its simulator: computed once per parameter set and process.
+        """
+        key = p.model_dump_json()
+        pieces = _LAYOUTS.get(key)
+        if pieces is None:
+            pieces = tuple(FieldSimulator._checked_layout(p))
+            if len(_LAYOUTS) >= _LAYOUTS_KEPT:
+                _LAYOUTS.clear()
+            _LAYOUTS[key] = pieces
+        return pieces
+
+    @staticmethod
+    def _checked_layout(p: Any) -> list[_Line | _Arc | _Pause]:
         dests = np.array(p.destinations, dtype=float)
         start = np.array(p.human_start, dtype=float)
         circles = [(np.array(o.center, float), o.radius) for o in p.obstacles if o.kind == "circle"]

@@ -78,3 +78,94 @@ def test_a_session_sent_to_a_worker_that_just_died_goes_back_to_the_queue():
     worker.specs, worker.started = deque(), 0.0
     assert worker.assign("a session") is False
     assert not worker.specs
+
+
+def test_workers_are_forked_only_while_forking_is_safe():
+    import sys
+    import threading
+
+    from hristudy.core.executor import _start_method, fork_is_safe
+
+    if not sys.platform.startswith("linux") or "torch" in sys.modules:
+        assert not fork_is_safe()
+        return
+    assert threading.active_count() == 1  # pytest runs the tests in its main thread
+    assert _start_method(ExecutorConfig()) == "fork"
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:  # another thread could hold a lock the child inherits: the fork server starts it
+        assert not fork_is_safe()
+        assert _start_method(ExecutorConfig()) == "forkserver"
+    finally:
+        stop.set()
+        thread.join()
+    assert _start_method(ExecutorConfig(start_method="spawn")) == "spawn"
+
+
+def test_a_run_with_a_progress_bar_starts_its_workers_before_the_bar(
+    toy_text, tmp_path, monkeypatch
+):
+    """The progress display runs a thread: the workers are started before it."""
+    import io
+    import threading
+
+    from rich.console import Console
+
+    from hristudy.core import executor
+    from hristudy.core.run import run_study
+
+    plugins = load_plugins()
+    plan = resolve_study(toy_text, plugins=plugins, overrides={"participants.count": 1})
+    threads_at_start = []
+    real_spawn = executor._Pool._spawn
+
+    def spawn(self):
+        threads_at_start.append(threading.active_count())
+        return real_spawn(self)
+
+    monkeypatch.setattr(executor._Pool, "_spawn", spawn)
+    console = Console(file=io.StringIO(), force_terminal=True)
+    outcome = run_study(plan, tmp_path / "run", executor=ExecutorConfig(workers=2), console=console)
+    assert outcome.ran == len(plan.sessions) and not outcome.failures
+    assert threads_at_start == [1, 1]  # both workers forked before the bar's thread
+
+
+def test_closing_the_results_before_reading_any_stops_the_workers(toy_text):
+    plugins = load_plugins()
+    plan = resolve_study(toy_text, plugins=plugins, overrides={"participants.count": 1})
+    results = execute(plan.sessions, plugins, None, ExecutorConfig(workers=2))
+    frame = results.gi_frame
+    workers = [w.process for w in frame.f_locals["pool"]]
+    assert all(p.is_alive() for p in workers)  # started by the call itself
+    results.close()
+    assert not any(p.is_alive() for p in workers)
+
+
+def test_a_forked_worker_ended_by_sigterm_just_ends(toy_text):
+    """A forked worker inherits the main process's SIGTERM handler (the run's, which raises
+    KeyboardInterrupt); the worker must end as killed by SIGTERM, its session (if one was
+    running) failing alone."""
+    import os
+    import signal
+
+    plugins = load_plugins()
+    plan = resolve_study(toy_text, plugins=plugins, overrides={"participants.count": 2})
+
+    def interrupt(*_):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        results = execute(
+            plan.sessions, plugins, None, ExecutorConfig(workers=2, start_method="fork")
+        )
+        victim = results.gi_frame.f_locals["pool"][0].process
+        os.kill(victim.pid, signal.SIGTERM)
+        outcomes = list(results)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert victim.exitcode == -signal.SIGTERM
+    assert len(outcomes) == len(plan.sessions)
+    errors = [r.error for _, r in outcomes if r.error]
+    assert all(e == "worker died: killed by SIGTERM" for e in errors)

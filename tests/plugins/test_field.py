@@ -306,6 +306,30 @@ def test_invalid_layout_names_the_key(params, key):
     assert line.startswith(f"simulator 'field'.{key}"), line
 
 
+def test_the_layout_is_built_once_per_parameter_set(monkeypatch):
+    calls = []
+    real = FieldSimulator._checked_layout
+
+    def counted(p):
+        calls.append(p)
+        return real(p)
+
+    monkeypatch.setattr(FieldSimulator, "_checked_layout", staticmethod(counted))
+    monkeypatch.setattr(field, "_LAYOUTS", {})
+    params = {"destinations": [[30, 20], [50, 25]]}
+    first, second = FieldSimulator(**params), FieldSimulator(**params)
+    assert len(calls) == 1  # validation and construction, twice: one build
+    assert first._pieces is second._pieces
+    assert first._pieces == tuple(real(first.params))  # what a fresh build gives
+    FieldSimulator(destinations=[[30, 20], [50, 30]])
+    assert len(calls) == 2
+    bad = {"obstacles": [{"kind": "circle", "center": [20, 11.6], "radius": 6}]}
+    for _ in range(2):  # a failed check is not kept: it fails again
+        with pytest.raises(ParameterError):
+            FieldSimulator.validate_params(bad)
+    assert len(calls) == 4
+
+
 def test_path_detours_a_circle_on_a_leg():
     obstacles = [{"kind": "circle", "center": [20.0, 11.665], "radius": 1.0}]
     sim = FieldSimulator(obstacles=obstacles, destinations=[[30, 20], [50, 20]])
