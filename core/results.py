@@ -433,6 +433,13 @@ def manifest(
     import importlib.metadata
 
     study_folder = plan.source.resolve().parent if plan.source else None
+    study_repo = study_commit = None
+    if study_folder:  # one git call for both, unless there is no commit (or no repository)
+        found = _git(study_folder, "rev-parse", "--show-toplevel", "HEAD")
+        if found and "\n" in found:
+            study_repo, study_commit = found.splitlines()
+        else:
+            study_repo = _git(study_folder, "rev-parse", "--show-toplevel")
     libraries = plan.plugins.dependencies(plan.plugins.session_classes(plan.sessions))
     return {
         "study": plan.name,
@@ -444,8 +451,8 @@ def manifest(
         # components import (registry.Plugins.dependencies)
         "libraries": libraries,
         "hristudy_commit": _source_commit(),
-        "study_repo": _git(study_folder, "rev-parse", "--show-toplevel") if study_folder else None,
-        "study_commit": _git(study_folder, "rev-parse", "HEAD") if study_folder else None,
+        "study_repo": study_repo,
+        "study_commit": study_commit,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "numpy": libraries.get("numpy") or importlib.metadata.version("numpy"),

@@ -106,3 +106,24 @@ def test_manifest_says_what_the_commits_and_versions_are(toy_text, write_study, 
     # the study file is in a temporary folder, in no repository
     assert manifest["study_repo"] is None and manifest["study_commit"] is None
     assert "git_commit" not in manifest
+
+
+def test_manifest_names_the_study_files_repository_and_commit(toy_text, tmp_path):
+    import subprocess
+
+    repo = tmp_path / "lab"
+    repo.mkdir()
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    study = repo / "toy.toml"
+    study.write_text(toy_text)
+    assert _run(study, tmp_path / "uncommitted", "--participants", "1") == 0
+    manifest = json.loads((tmp_path / "uncommitted" / "manifest.json").read_text())
+    assert manifest["study_repo"] == str(repo.resolve()) and manifest["study_commit"] is None
+    subprocess.run([*git, "add", "toy.toml"], check=True)
+    subprocess.run([*git, "commit", "-qm", "study"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    assert _run(study, tmp_path / "committed", "--participants", "1") == 0
+    manifest = json.loads((tmp_path / "committed" / "manifest.json").read_text())
+    assert manifest["study_repo"] == str(repo.resolve())
+    assert manifest["study_commit"] == head.strip()
