@@ -1,7 +1,9 @@
 """Whole-study speed: simulated seconds per wall second of studies/accompany.toml.
 
 Runs the study at reduced size (participants from the command line, default 2) with 1 and 2
-local workers and prints simulated seconds per wall second for each. With ``--baseline REV``
+local workers and prints simulated seconds per wall second for each. Each of these runs in
+a new process that resolves the study and runs it, as ``hristudy run`` does (so the
+2-worker run inherits nothing an earlier run loaded or cached). With ``--baseline REV``
 it first runs the same measurement on the code and study file of git revision ``REV`` (taken
 with ``git archive`` into a temporary folder and imported in a subprocess instead of this
 checkout), so both lines come from one run on one machine, side by side, and prints the
@@ -51,9 +53,9 @@ exec(compile(Path(__file__ := sys.argv[0]).read_text(), __file__, "exec"))
 """
 
 
-def measure(participants: int, study: Path, label: str) -> list[float]:
-    """Run ``study`` with 1 and 2 workers; print and return simulated s per wall s (1 and 2
-    workers) and per CPU s of this process (1 worker: the sessions run in this process)."""
+def measure(participants: int, study: Path, label: str, workers: int) -> list[float]:
+    """Run ``study`` on ``workers`` workers; print and return simulated s per wall s (and,
+    on 1 worker, per CPU s of this process: the sessions run in this process)."""
     from hristudy.core.executor import ExecutorConfig
     from hristudy.core.run import run_study
     from hristudy.core.study.resolve import resolve_study
@@ -61,28 +63,25 @@ def measure(participants: int, study: Path, label: str) -> list[float]:
     plan = resolve_study(
         study.read_text(), source=study, overrides={"participants.count": participants}
     )
-    rates, cpu_rate = [], None
-    for workers in (1, 2):
-        with tempfile.TemporaryDirectory() as out, _qp_clock() as qp_cpu:
-            start, cpu = time.perf_counter(), time.process_time()
-            outcome = run_study(plan, Path(out) / "run", executor=ExecutorConfig(workers=workers))
-            wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-        simulated = float(outcome.table["duration"].sum())
-        rates.append(simulated / wall)
-        extra = ""
-        if workers == 1:  # CPU time counts the work, not the other jobs on the machine
-            cpu_rate = simulated / cpu
-            extra = (
-                f" ({cpu:.1f} CPU s = {cpu_rate:.0f} simulated s per CPU s, of which "
-                f"{qp_cpu[0]:.2f} CPU s in {qp_cpu[1]} QP solves)"
-            )
-        print(
-            f"{label}accompany, {len(plan.sessions)} sessions, {workers} worker(s): "
-            f"{simulated:.0f} simulated s in {wall:.1f} wall s = {simulated / wall:.0f} "
-            f"simulated s per wall s{extra}",
-            flush=True,
+    with tempfile.TemporaryDirectory() as out, _qp_clock() as qp_cpu:
+        start, cpu = time.perf_counter(), time.process_time()
+        outcome = run_study(plan, Path(out) / "run", executor=ExecutorConfig(workers=workers))
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    simulated = float(outcome.table["duration"].sum())
+    rates, extra = [simulated / wall], ""
+    if workers == 1:  # CPU time counts the work, not the other jobs on the machine
+        rates.append(simulated / cpu)
+        extra = (
+            f" ({cpu:.1f} CPU s = {rates[1]:.0f} simulated s per CPU s, of which "
+            f"{qp_cpu[0]:.2f} CPU s in {qp_cpu[1]} QP solves)"
         )
-    return [*rates, cpu_rate]
+    print(
+        f"{label}accompany, {len(plan.sessions)} sessions, {workers} worker(s): "
+        f"{simulated:.0f} simulated s in {wall:.1f} wall s = {simulated / wall:.0f} "
+        f"simulated s per wall s{extra}",
+        flush=True,
+    )
+    return rates
 
 
 @contextlib.contextmanager
@@ -156,27 +155,45 @@ def split(participants: int, study: Path) -> None:
     print(f"  {'rest (scheduler, recording, storing)':<40} {cpu - outer:6.2f} CPU s")
 
 
-def baseline(rev: str, participants: int) -> list[float]:
-    """Measure revision ``rev`` in a subprocess; return its two rates."""
+def _fresh(participants: int, label: str, workers: int, tree: Path | None) -> list[float]:
+    """:func:`measure` in a new process (as the command line runs a study: nothing loaded or
+    cached by an earlier run), from this checkout or from the source ``tree``."""
+    inner = [str(participants), "--inner", label, "--workers", str(workers)]
+    if tree is None:
+        command = [sys.executable, __file__, *inner]
+    else:
+        command = [sys.executable, "-c", _REDIRECT, str(tree), *inner]
+    out = subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT)
+    print(out.stdout.strip().splitlines()[0], flush=True)
+    return [float(x) for x in out.stdout.strip().splitlines()[-1].split()]
+
+
+def side_by_side(participants: int, rev: str | None) -> None:
+    """1 and 2 workers, of revision ``rev`` (if given) and then of this checkout."""
     with tempfile.TemporaryDirectory() as tmp:
-        archive = Path(tmp) / "rev.tar"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "archive", "-o", str(archive), rev, "core", "plugins",
-             "studies"],
-            check=True,
-        )  # fmt: skip
-        with tarfile.open(archive) as tar:
-            tar.extractall(Path(tmp) / "tree", filter="data")
-        tree = Path(tmp) / "tree"
-        (tree / "bench").mkdir()
-        (tree / "bench" / "bench_study.py").write_text(Path(__file__).read_text())
-        out = subprocess.run(
-            [sys.executable, "-c", _REDIRECT, str(tree), str(participants), "--inner",
-             f"baseline {rev}: "],
-            check=True, capture_output=True, text=True,
-        )  # fmt: skip
-        print(out.stdout, end="")
-        return [float(x) for x in out.stdout.strip().splitlines()[-1].split()]
+        runs = {}
+        if rev:
+            archive = Path(tmp) / "rev.tar"
+            subprocess.run(
+                ["git", "-C", str(ROOT), "archive", "-o", str(archive), rev, "core", "plugins",
+                 "studies"],
+                check=True,
+            )  # fmt: skip
+            with tarfile.open(archive) as tar:
+                tar.extractall(Path(tmp) / "tree", filter="data")
+            tree = Path(tmp) / "tree"
+            (tree / "bench").mkdir()
+            (tree / "bench" / "bench_study.py").write_text(Path(__file__).read_text())
+            runs["old"] = [_fresh(participants, f"baseline {rev}: ", w, tree) for w in (1, 2)]
+        label = "this checkout: " if rev else ""
+        runs["new"] = [_fresh(participants, label, w, None) for w in (1, 2)]
+    if rev:
+        (old1, old_cpu), (old2,) = runs["old"]
+        (new1, new_cpu), (new2,) = runs["new"]
+        print(
+            f"speed-up over {rev}: {new1 / old1:.2f}x (1 worker), {new2 / old2:.2f}x "
+            f"(2 workers), {new_cpu / old_cpu:.2f}x (1 worker, CPU time)"
+        )
 
 
 def main() -> None:
@@ -185,23 +202,16 @@ def main() -> None:
     ap.add_argument("--baseline", help="git revision to measure side by side")
     ap.add_argument("--split", action="store_true", help="CPU per component method")
     ap.add_argument("--inner", help=argparse.SUPPRESS)
+    ap.add_argument("--workers", type=int, default=1, help=argparse.SUPPRESS)
     args = ap.parse_args()
     study = Path(__file__).resolve().parents[1] / "studies" / "accompany.toml"
     if args.split:
         split(args.participants, study)
-        return
-    if args.inner is not None:  # the baseline subprocess
-        rates = measure(args.participants, study, args.inner)
+    elif args.inner is not None:  # one measurement, in its own process
+        rates = measure(args.participants, study, args.inner, args.workers)
         print(" ".join(f"{r:.6g}" for r in rates))
-        return
-    old = baseline(args.baseline, args.participants) if args.baseline else None
-    new = measure(args.participants, study, "this checkout: " if old else "")
-    if old:
-        cpu = f", {new[2] / old[2]:.2f}x (1 worker, CPU time)" if len(old) > 2 else ""
-        print(
-            f"speed-up over {args.baseline}: {new[0] / old[0]:.2f}x (1 worker), "
-            f"{new[1] / old[1]:.2f}x (2 workers){cpu}"
-        )
+    else:
+        side_by_side(args.participants, args.baseline)
 
 
 if __name__ == "__main__":
