@@ -91,19 +91,20 @@ class _HorizonParams(MotionNoiseParams):
 def _propagate(
     x: np.ndarray,
     P: np.ndarray,
-    lead: tuple[np.ndarray, np.ndarray, np.ndarray],
+    lead: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
     step: tuple[np.ndarray, np.ndarray, np.ndarray],
     horizon: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate stacked modes ``x`` (m, 4), ``P`` (m, 4, 4) over the lead then ``horizon`` steps.
+    """Propagate stacked modes ``x`` (m, d), ``P`` (m, d, d) over the lead then ``horizon`` steps.
 
-    ``lead`` and ``step`` are ``(F, F^T, Q)``, each (m, 4, 4). Returns the positions
-    (horizon, m, 2) and their covariances (horizon, m, 2, 2).
+    ``lead`` (None: no lead step) and ``step`` are ``(F, F^T, Q)``, each (m, d, d). Returns
+    the positions (horizon, m, 2) and their covariances (horizon, m, 2, 2).
     """
-    F_lead, Ft_lead, Q_lead = lead
     F, Ft, Q = step
-    x = (F_lead @ x[:, :, None])[:, :, 0]
-    P = F_lead @ P @ Ft_lead + Q_lead
+    if lead is not None:
+        F_lead, Ft_lead, Q_lead = lead
+        x = (F_lead @ x[:, :, None])[:, :, 0]
+        P = F_lead @ P @ Ft_lead + Q_lead
     pos = np.empty((horizon, len(x), 2))
     Ps = np.empty((horizon, len(x), 2, 2))
     for k in range(horizon):
@@ -239,15 +240,11 @@ class IMMPredictor(Predictor):
         P = np.asarray(estimate.mode_covs, dtype=float)
         m = len(mu)
         lead = _lead_time(estimate, t)
-        pos = np.empty((p.horizon, m, 2))
-        Ps = np.empty((p.horizon, m, 2, 2))
-        for j in range(m):
-            xj, Pj = x[j], P[j]
-            if lead > 0.0:
-                xj, Pj = model.propagate(j, xj, Pj, lead)
-            for k in range(p.horizon):
-                xj, Pj = model.propagate(j, xj, Pj, p.step)
-                pos[k, j], Ps[k, j] = xj[_POS], Pj[_POS, _POS]
+        if model.linear:  # all modes at once (the same products as model.propagate's)
+            lead_step = model.stacked_step(lead) if lead > 0.0 else None
+            pos, Ps = _propagate(x, P, lead_step, model.stacked_step(p.step), p.horizon)
+        else:
+            pos, Ps = self._propagate_modes(model, x, P, lead)
         if p.mode_probs == "markov":
             M = model.mode_transition(p.step)
             weights = np.empty((p.horizon, m))
@@ -261,6 +258,23 @@ class IMMPredictor(Predictor):
         d = pos - mean[:, None, :]
         cov = np.einsum("kj,kjab->kab", weights, Ps) + np.einsum("kj,kja,kjb->kab", weights, d, d)
         return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov)
+
+    def _propagate_modes(
+        self, model: MotionModel, x: np.ndarray, P: np.ndarray, lead: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each mode by ``model.propagate`` (any model, e.g. with an unscented mode)."""
+        p = self.params
+        m = len(x)
+        pos = np.empty((p.horizon, m, 2))
+        Ps = np.empty((p.horizon, m, 2, 2))
+        for j in range(m):
+            xj, Pj = x[j], P[j]
+            if lead > 0.0:
+                xj, Pj = model.propagate(j, xj, Pj, lead)
+            for k in range(p.horizon):
+                xj, Pj = model.propagate(j, xj, Pj, p.step)
+                pos[k, j], Ps[k, j] = xj[_POS], Pj[_POS, _POS]
+        return pos, Ps
 
 
 class ARMAPredictor(Predictor):

@@ -101,6 +101,29 @@ class _IMMBase(Estimator):
         # buffer, so that mixing is one matrix product (bit for bit the two separate ones);
         # (_correct2 writes there; _x and _P are then views of it)
         self._xp = np.empty((self._m, self._d * (self._d + 1)))
+        self._make_views()
+
+    def _make_views(self) -> None:
+        """Views of ``_xp`` and of the mixing scratch ``_mix``, made once per buffer (slicing
+        them every cycle costs more than the arithmetic); not pickled, rebuilt on load."""
+        m, d, xp = self._m, self._d, self._xp
+        self._xp_x, self._xp_P = xp[:, :d], xp[:, d:].reshape(m, d, d)
+        self._mix = np.empty_like(xp)
+        self._mix_x, self._mix_P = self._mix[:, :d, None], self._mix[:, d:].reshape(m, d, d)
+
+    _VIEWS: ClassVar[tuple[str, ...]] = ("_xp_x", "_xp_P", "_mix", "_mix_x", "_mix_P")
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        for name in self._VIEWS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        # _x and _P come back as arrays of their own (pickle keeps no views): the next
+        # cycle mixes them separately (bit for bit the same) and then uses the buffer again
+        self.__dict__.update(state)
+        self._make_views()
 
     def _p0_matrix(self) -> np.ndarray:
         P0 = self.params.p0 * np.eye(self._d)
@@ -175,8 +198,11 @@ class _IMMBase(Estimator):
         cbar = mu @ M  # cbar_j = sum_i p_ij mu_i
         wt = (M * mu[:, None]).T  # wt[j, i] = p_ij mu_i
         ok = cbar > 0.0
-        wt[ok] /= cbar[ok, None]
-        wt[~ok] = np.eye(self._m)[~ok]
+        if ok.all():  # the usual case: the same divisions without the masked assignments
+            wt /= cbar[:, None]
+        else:
+            wt[ok] /= cbar[ok, None]
+            wt[~ok] = np.eye(self._m)[~ok]
         xm = wt @ x  # mixed means (m, d)
         d = x[None, :, :] - xm[:, None, :]  # (j, i, d)
         Pm = np.einsum("ji,iab->jab", wt, P) + np.einsum("ji,jia,jib->jab", wt, d, d)
@@ -199,16 +225,16 @@ class _IMMBase(Estimator):
         w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
         w01, w11 = (m01 * mu0 / c1, m11 * mu1 / c1) if c1 > 0.0 else (0.0, 1.0)
         wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
-        if self._x.base is self._xp and self._P.base is self._xp:  # both in it: one product
-            mixed = wt @ self._xp
-            xm, Pm = mixed[:, : self._d], mixed[:, self._d :].reshape(P.shape)
+        if x is self._xp_x and P is self._xp_P:  # both in the buffer: one product
+            np.matmul(wt, self._xp, out=self._mix)
+            xm, Pm = self._mix_x, self._mix_P  # xm (2, d, 1)
         else:
-            xm = wt @ x
+            xm = (wt @ x)[:, :, None]
             Pm = (wt @ P.reshape(2, -1)).reshape(P.shape)
         # for two modes the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T
         delta = x[0] - x[1]
         Pm += np.array([w00 * w10, w01 * w11]).reshape(2, 1, 1) * (delta[:, None] * delta)
-        self._x = (F @ xm[:, :, None])[:, :, 0]
+        self._x = (F @ xm)[:, :, 0]
         self._P = F @ Pm @ Ft + Q
         self._mu = np.array([c0, c1])
 
@@ -245,20 +271,23 @@ class _IMMBase(Estimator):
         b00, b01, b10, b11 = b00 + r00, b01 + r01, b10 + r10, b11 + r11
         det_a = a00 * a11 - a01 * a10
         det_b = b00 * b11 - b01 * b10
-        # [[S11, -S01], [-S10, S00]] / det per mode
-        inv_a = [a11 / det_a, -a01 / det_a, -a10 / det_a, a00 / det_a]
-        inv_b = [b11 / det_b, -b01 / det_b, -b10 / det_b, b00 / det_b]
-        Si = np.array([*inv_a, *inv_b]).reshape(2, 2, 2)
-        y = np.array([z0 - xa, z1 - ya, z0 - xb, z1 - yb]).reshape(2, 2, 1)  # innovations
+        # S^-1 = [[S11, -S01], [-S10, S00]] / det per mode and the innovations y, in one array
+        Si_y = np.array(
+            [
+                *(a11 / det_a, -a01 / det_a, -a10 / det_a, a00 / det_a),
+                *(b11 / det_b, -b01 / det_b, -b10 / det_b, b00 / det_b),
+                *(z0 - xa, z1 - ya, z0 - xb, z1 - yb),
+            ]
+        )
+        Si, y = Si_y[:8].reshape(2, 2, 2), Si_y[8:].reshape(2, 2, 1)
         PHt = P[:, :, _POS]
         K = PHt @ Si
-        d = self._d
-        x_new, P_new = self._xp[:, :d], self._xp[:, d:].reshape(P.shape)
+        x_new, P_new = self._xp_x, self._xp_P
         np.add(x, (K @ y)[:, :, 0], out=x_new)
         P = P - K @ PHt.transpose(0, 2, 1)
         np.multiply(0.5, P + P.transpose(0, 2, 1), out=P_new)
         self._x, self._P = x_new, P_new
-        qa, qb = (y.transpose(0, 2, 1) @ Si @ y).ravel().tolist()
+        ((qa,),), ((qb,),) = (y.transpose(0, 2, 1) @ Si @ y).tolist()
         la, lb = np.log(np.array([det_a, det_b])).tolist()
         la, lb = -0.5 * (qa + la), -0.5 * (qb + lb)
         top = max(la, lb) if la == la and lb == lb else math.nan

@@ -145,13 +145,24 @@ def sigma_weights(n: int, alpha: float, beta: float, kappa: float) -> tuple:
     return c, wm, wc
 
 
+_EPS = float(np.finfo(float).eps)
+
+
+def _sinc(u: np.ndarray) -> np.ndarray:
+    """``np.sinc(u)`` for a float array by numpy's own operations (``pi u``, ``eps`` for 0,
+    ``sin(y) / y``), bit for bit, without its dispatch and ``finfo`` overhead (tested)."""
+    y = np.pi * u
+    y = np.where(y, y, _EPS)
+    return np.sin(y) / y
+
+
 def _ct_rate_step(X: np.ndarray, dt: float) -> np.ndarray:
     """Coordinated turn with the rate as fifth state, eq. (2b) with ``w = X[:, 4]``."""
     vx, vy, w = X[:, 1], X[:, 3], X[:, 4]
     wt = w * dt
     s, c = np.sin(wt), np.cos(wt)
-    s_w = dt * np.sinc(wt / np.pi)
-    c_w = dt * np.sin(wt / 2.0) * np.sinc(wt / (2.0 * np.pi))
+    s_w = dt * _sinc(wt / np.pi)
+    c_w = dt * np.sin(wt / 2.0) * _sinc(wt / (2.0 * np.pi))
     out = np.empty_like(X)
     out[:, 0] = X[:, 0] + s_w * vx - c_w * vy
     out[:, 1] = c * vx - s * vy
@@ -298,6 +309,22 @@ class MotionModel:
                 if a is not None:
                     a.flags.writeable = False  # shared by every caller
             out = (F, None if F is None else F.T, Q)
+            if len(self._steps) >= _STEP_CACHE:
+                self._steps.clear()
+            self._steps[key] = out
+        return out
+
+    def stacked_step(self, dt: float) -> tuple:
+        """All modes' ``(F, F^T, Q)`` for ``dt``, each (m, d, d), cached; only for all-linear
+        models. ``F^T`` is the transposed view of ``F``, so each mode's products see the very
+        operands of :meth:`propagate` (stacked matmul is the per-mode one, bit for bit)."""
+        key = ("stacked", dt)
+        out = self._steps.get(key)
+        if out is None:
+            F, Q = self.linear_matrices(dt)
+            for a in (F, Q):
+                a.flags.writeable = False  # shared by every caller
+            out = (F, F.transpose(0, 2, 1), Q)
             if len(self._steps) >= _STEP_CACHE:
                 self._steps.clear()
             self._steps[key] = out
