@@ -253,7 +253,7 @@ class IMMPredictor(Predictor):
                 w = w @ M
                 weights[k] = w
         else:
-            weights = np.broadcast_to(mu, (p.horizon, m))
+            weights = mu[None].repeat(p.horizon, axis=0)  # far cheaper than np.broadcast_to
         mean = np.einsum("kj,kjd->kd", weights, pos)
         d = pos - mean[:, None, :]
         cov = np.einsum("kj,kjab->kab", weights, Ps) + np.einsum("kj,kja,kjb->kab", weights, d, d)
