@@ -95,34 +95,38 @@ def _propagate(
     step: tuple[np.ndarray, np.ndarray, np.ndarray],
     horizon: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate stacked modes ``x`` (m, d), ``P`` (m, d, d) over the lead then ``horizon`` steps.
+    """Propagate ``x`` (d,), ``P`` (d, d) or stacked modes (m, d), (m, d, d) over the lead,
+    then ``horizon`` steps.
 
-    ``lead`` (None: no lead step) and ``step`` are ``(F, F^T, Q)``, each (m, d, d). Returns
-    the positions (horizon, m, 2) and their covariances (horizon, m, 2, 2).
+    ``lead`` (None: no lead step) and ``step`` are ``(F, F^T, Q)``, each (d, d) or (m, d, d)
+    as ``P``. Returns the positions (horizon, [m,] 2) and their covariances
+    (horizon, [m,] 2, 2). One mode is propagated as a plain vector and matrix (fewer numpy
+    calls; the same BLAS products as a stack of one, bit for bit, tested).
     """
     F, Ft, Q = step
+    one = x.ndim == 1
     if lead is not None:
         F_lead, Ft_lead, Q_lead = lead
-        x = (F_lead @ x[:, :, None])[:, :, 0]
+        x = F_lead @ x if one else (F_lead @ x[:, :, None])[:, :, 0]
         P = F_lead @ P @ Ft_lead + Q_lead
-    pos = np.empty((horizon, len(x), 2))
-    Ps = np.empty((horizon, len(x), 2, 2))
+    pos = np.empty((horizon, *x.shape[:-1], 2))
+    Ps = np.empty((horizon, *x.shape[:-1], 2, 2))
     for k in range(horizon):
-        x = (F @ x[:, :, None])[:, :, 0]
+        x = F @ x if one else (F @ x[:, :, None])[:, :, 0]
         P = F @ P @ Ft + Q
-        pos[k], Ps[k] = x[:, _POS], P[:, _POS, _POS]
+        pos[k], Ps[k] = x[..., _POS], P[..., _POS, _POS]
     return pos, Ps
 
 
 @functools.lru_cache(maxsize=64)  # a lead time takes the same few values all episode
 def _cv_step(dt: float, q_var: float, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (1, 4, 4), read only
+    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (4, 4), read only
     (shared by every caller)."""
-    F = cv_matrix(dt)[None]
-    Q = process_noise(dt, q_var, period)[None]
+    F = cv_matrix(dt)
+    Q = process_noise(dt, q_var, period)
     for a in (F, Q):
         a.flags.writeable = False
-    return F, F.transpose(0, 2, 1), Q
+    return F, F.T, Q
 
 
 class CVPredictor(Predictor):
@@ -166,8 +170,8 @@ class CVPredictor(Predictor):
         x, P = _reorder(estimate)
         lead = _lead_time(estimate, t)
         lead_step = _cv_step(lead, p.q_sigma**2, p.period)
-        pos, Ps = _propagate(x[None], P[None], lead_step, self._step, p.horizon)
-        return Prediction(t=float(t), dt=p.step, mean=pos[:, 0], cov=Ps[:, 0])
+        pos, Ps = _propagate(x, P, lead_step, self._step, p.horizon)
+        return Prediction(t=float(t), dt=p.step, mean=pos, cov=Ps)
 
 
 class IMMPredictor(Predictor):

@@ -3,10 +3,11 @@ for bit.
 
 The IMM's two-mode cycle (buffer views made once, ``S^-1`` and the innovations in one array),
 the general IMM mixing (no masked assignments when every ``cbar_j > 0``), ``np.sinc`` inlined
-in the turn-rate model and the IMM predictor's stacked propagation of linear modes were
-rewritten for fewer numpy calls. The replaced code is kept below (``Plain*``, ``plain_*``) and
-every test compares the two with exact equality (``np.array_equal`` and ``tobytes``, so that
-also ``-0.0`` against ``0.0`` counts) on random tracks with dropouts, repeated stamps,
+in the turn-rate model, the IMM predictor's stacked propagation of linear modes and the CV
+predictor's single-mode propagation (a vector, not a stack of one) were rewritten for fewer
+numpy calls. The replaced code is kept below (``Plain*``, ``plain_*``) and every test
+compares the two with exact equality (``np.array_equal`` and ``tobytes``, so that also
+``-0.0`` against ``0.0`` counts) on random tracks with dropouts, repeated stamps,
 irregular steps, mid-episode pickling and mode probabilities that reach zero.
 """
 
@@ -19,8 +20,15 @@ import numpy as np
 import pytest
 
 from hristudy.core.types import Estimate, Observation, Participant, World
-from hristudy.plugins.estimators import IMM3Estimator, IMMEstimator, IMMUKFEstimator, models
-from hristudy.plugins.predictors import IMMPredictor
+from hristudy.plugins.estimators import (
+    IMM3Estimator,
+    IMMEstimator,
+    IMMUKFEstimator,
+    KalmanCV,
+    models,
+)
+from hristudy.plugins.estimators.models import cv_matrix, process_noise
+from hristudy.plugins.predictors import CVPredictor, IMMPredictor
 
 _POS = slice(0, 3, 2)
 WORLD = World(robot_type="unicycle", dt=0.05, bounds=np.array([[0.0, 100.0], [0.0, 50.0]]))
@@ -168,6 +176,27 @@ def plain_imm_predict(params, estimate, t):
     return mean, cov
 
 
+def plain_cv_predict(params, estimate, t):
+    """The replaced code (CVPredictor.predict: the state as a stack of one mode)."""
+    p = params
+    q_var = p.q_sigma**2
+
+    def step(dt):
+        F = cv_matrix(dt)[None]
+        return F, F.transpose(0, 2, 1), process_noise(dt, q_var, p.period)[None]
+
+    (F_lead, Ft_lead, Q_lead), (F, Ft, Q) = step(max(t - estimate.t, 0.0)), step(p.step)
+    x, P = np.asarray(estimate.mean)[None], np.asarray(estimate.cov)[None]
+    x = (F_lead @ x[:, :, None])[:, :, 0]
+    P = F_lead @ P @ Ft_lead + Q_lead
+    pos, Ps = np.empty((p.horizon, 1, 2)), np.empty((p.horizon, 1, 2, 2))
+    for k in range(p.horizon):
+        x = (F @ x[:, :, None])[:, :, 0]
+        P = F @ P @ Ft + Q
+        pos[k], Ps[k] = x[:, _POS], P[:, _POS, _POS]
+    return pos[:, 0], Ps[:, 0]
+
+
 # ---------------------------------------------------------------- helpers
 
 
@@ -211,7 +240,11 @@ def _observations(seed: int, n: int = 240) -> list[Observation]:
 
 
 PARAMS = {
-    IMMEstimator: [{}, {"turn_rate": -0.4, "meas_var": 2.0}, {"p_cv_to_turn": 0.0, "mu0_turn": 0.0}],
+    IMMEstimator: [
+        {},
+        {"turn_rate": -0.4, "meas_var": 2.0},
+        {"p_cv_to_turn": 0.0, "mu0_turn": 0.0},
+    ],
     IMM3Estimator: [{}, {"turn_rate": 0.8}, {"p_cv_to_turn": 0.0, "mu0_cv": 1.0}],
     IMMUKFEstimator: [{}, {"rate_sigma": 0.2, "meas_var": 0.25}],
 }
@@ -283,5 +316,19 @@ def test_imm_predictor_is_the_replaced_code(cls, mode_probs):
         for lead in (0.0, 0.05, float(rng.uniform(0.0, 0.7))):
             out = pred.predict(e, e.t + lead)
             mean, cov = plain_imm_predict(pred.params, e, e.t + lead)
+            _same(out.mean, mean, f"mean {k} {lead}")
+            _same(out.cov, cov, f"cov {k} {lead}")
+
+
+@pytest.mark.parametrize("params", [{}, {"step": 0.3, "horizon": 9, "q_sigma": 0.05}])
+def test_cv_predictor_is_the_replaced_code(params):
+    pred = CVPredictor(**params)
+    est = _reset(KalmanCV())
+    rng = np.random.default_rng(8)
+    for k, o in enumerate(_observations(2)):
+        e = est.update(o)
+        for lead in (0.0, 0.05, float(rng.uniform(0.0, 0.7))):
+            out = pred.predict(e, e.t + lead)
+            mean, cov = plain_cv_predict(pred.params, e, e.t + lead)
             _same(out.mean, mean, f"mean {k} {lead}")
             _same(out.cov, cov, f"cov {k} {lead}")
