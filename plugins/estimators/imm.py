@@ -108,10 +108,11 @@ class _IMMBase(Estimator):
         them every cycle costs more than the arithmetic); not pickled, rebuilt on load."""
         m, d, xp = self._m, self._d, self._xp
         self._xp_x, self._xp_P = xp[:, :d], xp[:, d:].reshape(m, d, d)
+        self._xp_rows = tuple(self._xp_x)
         self._mix = np.empty_like(xp)
         self._mix_x, self._mix_P = self._mix[:, :d, None], self._mix[:, d:].reshape(m, d, d)
 
-    _VIEWS: ClassVar[tuple[str, ...]] = ("_xp_x", "_xp_P", "_mix", "_mix_x", "_mix_P")
+    _VIEWS: ClassVar[tuple[str, ...]] = ("_xp_x", "_xp_P", "_xp_rows", "_mix", "_mix_x", "_mix_P")
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -224,16 +225,20 @@ class _IMMBase(Estimator):
         c1 = m01 * mu0 + m11 * mu1
         w00, w10 = (m00 * mu0 / c0, m10 * mu1 / c0) if c0 > 0.0 else (1.0, 0.0)
         w01, w11 = (m01 * mu0 / c1, m11 * mu1 / c1) if c1 > 0.0 else (0.0, 1.0)
-        wt = np.array([[w00, w10], [w01, w11]])  # wt[j, i] = omega_ij
+        # wt[j, i] = omega_ij and the spread weights omega_0j omega_1j, in one array
+        w = np.array([w00, w10, w01, w11, w00 * w10, w01 * w11])
+        wt = w[:4].reshape(2, 2)
         if x is self._xp_x and P is self._xp_P:  # both in the buffer: one product
             np.matmul(wt, self._xp, out=self._mix)
             xm, Pm = self._mix_x, self._mix_P  # xm (2, d, 1)
+            delta = np.subtract(*self._xp_rows)
         else:
             xm = (wt @ x)[:, :, None]
             Pm = (wt @ P.reshape(2, -1)).reshape(P.shape)
-        # for two modes the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T
-        delta = x[0] - x[1]
-        Pm += np.array([w00 * w10, w01 * w11]).reshape(2, 1, 1) * (delta[:, None] * delta)
+            delta = x[0] - x[1]
+        # for two modes the spread term is omega_0j omega_1j (x_0 - x_1)(x_0 - x_1)^T; added
+        # into a new (contiguous) array, not into the scratch view: cheaper products below
+        Pm = Pm + w[4:].reshape(2, 1, 1) * (delta[:, None] * delta)
         self._x = (F @ xm)[:, :, 0]
         self._P = F @ Pm @ Ft + Q
         self._mu = np.array([c0, c1])
@@ -288,10 +293,10 @@ class _IMMBase(Estimator):
         np.multiply(0.5, P + P.transpose(0, 2, 1), out=P_new)
         self._x, self._P = x_new, P_new
         ((qa,),), ((qb,),) = (y.transpose(0, 2, 1) @ Si @ y).tolist()
-        la, lb = np.log(np.array([det_a, det_b])).tolist()
+        la, lb = np.log([det_a, det_b]).tolist()
         la, lb = -0.5 * (qa + la), -0.5 * (qb + lb)
         top = max(la, lb) if la == la and lb == lb else math.nan
-        ea, eb = np.exp(np.array([la - top, lb - top])).tolist()
+        ea, eb = np.exp([la - top, lb - top]).tolist()
         mu0, mu1 = self._mu.tolist()
         wa, wb = mu0 * ea, mu1 * eb
         total = wa + wb
