@@ -183,7 +183,11 @@ class _IMMBase(Estimator):
             raise ValueError(f"observation at t={t} is earlier than the previous one ({self._t})")
         two = self._fast2 and self._m == 2
         if dt > 0:
-            self._predict(dt, *self._matrices(dt))
+            M, F, Ft, Q, M_list = self._matrices(dt)
+            if two and F is not None:  # straight to the two-mode cycle (as _predict would)
+                self._predict2(M_list, F, Ft, Q)
+            else:
+                self._predict(dt, M, F, Ft, Q, M_list)
             self._t = t
         if z is not None:
             if two:
