@@ -91,37 +91,42 @@ class _HorizonParams(MotionNoiseParams):
 def _propagate(
     x: np.ndarray,
     P: np.ndarray,
-    lead: tuple[np.ndarray, np.ndarray, np.ndarray],
+    lead: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
     step: tuple[np.ndarray, np.ndarray, np.ndarray],
     horizon: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate stacked modes ``x`` (m, 4), ``P`` (m, 4, 4) over the lead then ``horizon`` steps.
+    """Propagate ``x`` (d,), ``P`` (d, d) or stacked modes (m, d), (m, d, d) over the lead,
+    then ``horizon`` steps.
 
-    ``lead`` and ``step`` are ``(F, F^T, Q)``, each (m, 4, 4). Returns the positions
-    (horizon, m, 2) and their covariances (horizon, m, 2, 2).
+    ``lead`` (None: no lead step) and ``step`` are ``(F, F^T, Q)``, each (d, d) or (m, d, d)
+    as ``P``. Returns the positions (horizon, [m,] 2) and their covariances
+    (horizon, [m,] 2, 2). One mode is propagated as a plain vector and matrix (fewer numpy
+    calls; the same BLAS products as a stack of one, bit for bit, tested).
     """
-    F_lead, Ft_lead, Q_lead = lead
     F, Ft, Q = step
-    x = (F_lead @ x[:, :, None])[:, :, 0]
-    P = F_lead @ P @ Ft_lead + Q_lead
-    pos = np.empty((horizon, len(x), 2))
-    Ps = np.empty((horizon, len(x), 2, 2))
+    one = x.ndim == 1
+    if lead is not None:
+        F_lead, Ft_lead, Q_lead = lead
+        x = F_lead @ x if one else (F_lead @ x[:, :, None])[:, :, 0]
+        P = F_lead @ P @ Ft_lead + Q_lead
+    pos = np.empty((horizon, *x.shape[:-1], 2))
+    Ps = np.empty((horizon, *x.shape[:-1], 2, 2))
     for k in range(horizon):
-        x = (F @ x[:, :, None])[:, :, 0]
+        x = F @ x if one else (F @ x[:, :, None])[:, :, 0]
         P = F @ P @ Ft + Q
-        pos[k], Ps[k] = x[:, _POS], P[:, _POS, _POS]
+        pos[k], Ps[k] = x[..., _POS], P[..., _POS, _POS]
     return pos, Ps
 
 
 @functools.lru_cache(maxsize=64)  # a lead time takes the same few values all episode
 def _cv_step(dt: float, q_var: float, period: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (1, 4, 4), read only
+    """``(F, F^T, Q)`` of the constant-velocity model over ``dt``, each (4, 4), read only
     (shared by every caller)."""
-    F = cv_matrix(dt)[None]
-    Q = process_noise(dt, q_var, period)[None]
+    F = cv_matrix(dt)
+    Q = process_noise(dt, q_var, period)
     for a in (F, Q):
         a.flags.writeable = False
-    return F, F.transpose(0, 2, 1), Q
+    return F, F.T, Q
 
 
 class CVPredictor(Predictor):
@@ -165,8 +170,8 @@ class CVPredictor(Predictor):
         x, P = _reorder(estimate)
         lead = _lead_time(estimate, t)
         lead_step = _cv_step(lead, p.q_sigma**2, p.period)
-        pos, Ps = _propagate(x[None], P[None], lead_step, self._step, p.horizon)
-        return Prediction(t=float(t), dt=p.step, mean=pos[:, 0], cov=Ps[:, 0])
+        pos, Ps = _propagate(x, P, lead_step, self._step, p.horizon)
+        return Prediction(t=float(t), dt=p.step, mean=pos, cov=Ps)
 
 
 class IMMPredictor(Predictor):
@@ -239,6 +244,31 @@ class IMMPredictor(Predictor):
         P = np.asarray(estimate.mode_covs, dtype=float)
         m = len(mu)
         lead = _lead_time(estimate, t)
+        if model.linear:  # all modes at once (the same products as model.propagate's)
+            lead_step = model.stacked_step(lead) if lead > 0.0 else None
+            pos, Ps = _propagate(x, P, lead_step, model.stacked_step(p.step), p.horizon)
+        else:
+            pos, Ps = self._propagate_modes(model, x, P, lead)
+        if p.mode_probs == "markov":
+            M = model.mode_transition(p.step)
+            weights = np.empty((p.horizon, m))
+            w = mu @ model.mode_transition(lead) if lead > 0.0 else mu
+            for k in range(p.horizon):
+                w = w @ M
+                weights[k] = w
+        else:
+            weights = mu[None].repeat(p.horizon, axis=0)  # far cheaper than np.broadcast_to
+        mean = np.einsum("kj,kjd->kd", weights, pos)
+        d = pos - mean[:, None, :]
+        cov = np.einsum("kj,kjab->kab", weights, Ps) + np.einsum("kj,kja,kjb->kab", weights, d, d)
+        return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov)
+
+    def _propagate_modes(
+        self, model: MotionModel, x: np.ndarray, P: np.ndarray, lead: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each mode by ``model.propagate`` (any model, e.g. with an unscented mode)."""
+        p = self.params
+        m = len(x)
         pos = np.empty((p.horizon, m, 2))
         Ps = np.empty((p.horizon, m, 2, 2))
         for j in range(m):
@@ -248,19 +278,7 @@ class IMMPredictor(Predictor):
             for k in range(p.horizon):
                 xj, Pj = model.propagate(j, xj, Pj, p.step)
                 pos[k, j], Ps[k, j] = xj[_POS], Pj[_POS, _POS]
-        if p.mode_probs == "markov":
-            M = model.mode_transition(p.step)
-            weights = np.empty((p.horizon, m))
-            w = mu @ model.mode_transition(lead) if lead > 0.0 else mu
-            for k in range(p.horizon):
-                w = w @ M
-                weights[k] = w
-        else:
-            weights = np.broadcast_to(mu, (p.horizon, m))
-        mean = np.einsum("kj,kjd->kd", weights, pos)
-        d = pos - mean[:, None, :]
-        cov = np.einsum("kj,kjab->kab", weights, Ps) + np.einsum("kj,kja,kjb->kab", weights, d, d)
-        return Prediction(t=float(t), dt=p.step, mean=mean, cov=cov)
+        return pos, Ps
 
 
 class ARMAPredictor(Predictor):
