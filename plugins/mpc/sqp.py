@@ -44,6 +44,7 @@ _MU_MIN, _MU_MAX = 1e-6, 1e4  # range of the proximal (Levenberg-Marquardt) weig
 
 _TILT = 0.2  # rad: rotation of the half-plane of an obstacle the human stands behind
 _COS_BEHIND = np.cos(np.radians(30.0))
+_NEG_COS_BEHIND = -_COS_BEHIND  # negation is exact: the value the rows computed per call
 
 
 def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -233,7 +234,7 @@ class UnicycleSQP:
     def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
-        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
+        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.asarray(controls, float).tolist())
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         self._templates(prob, n)
         y = None
@@ -317,8 +318,8 @@ class UnicycleSQP:
         n = normal[:, :N]
         d = human - pos  # (N, 2) towards the human
         dist = np.sqrt(np.add.reduce(d * d, axis=-1))  # np.linalg.norm's own operations
-        into = np.add.reduce(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
-        if not into.any():
+        into = np.add.reduce(n * d, axis=-1) < _NEG_COS_BEHIND * dist  # within 30 deg of -n
+        if not np.logical_or.reduce(into, axis=None):  # into.any() without its wrapper
             return
         q = pos[None] - gap[:, :N, None] * n  # closest obstacle points
         side = np.sign(n[..., 0] * (human[None, :, 1] - q[..., 1])
@@ -401,9 +402,9 @@ class UnicycleSQP:
 
     def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
         """Coefficients and bounds of the checked distance rows as last built."""
-        coef = A_vals[self._chk_slots]
+        coef = A_vals.take(self._chk_slots)
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
-        self._chk_a0, self._chk_a1 = coef[0], coef[1]
+        self._chk_a = coef  # (2, rows): the first and the second entry's coefficient
         self._chk_lo = lo[self._chk_rows]
         self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
 
@@ -414,8 +415,9 @@ class UnicycleSQP:
         ``v >= 0`` rows, plus 0): the same products and sums, in the same order, as the
         sparse product (the slack entries multiply slacks that are 0 in a roll-out).
         """
-        x = X.ravel()[self._chk_x]
-        Ax = self._chk_a0 * x[0] + self._chk_a1 * x[1]
+        ax = X.take(self._chk_x)  # the entries' roll-out values, (2, rows)
+        ax *= self._chk_a  # a0 x0 and a1 x1 in one call (the same products)
+        Ax = ax[0] + ax[1]
         v = np.maximum(self._chk_lo - Ax, 0.0)
         if self._chk_up is not None:
             v += np.maximum(Ax - self._chk_up, 0.0)
@@ -454,7 +456,7 @@ class UnicycleSQP:
             x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
             th, v = th + w * dt, v + a * dt
             out.append((x, y, th, v))
-        return np.array(rows).reshape(len(rows), 2), np.array(out), rows, out
+        return np.array(rows), np.array(out), rows, out  # N >= 1 rows: shape (N, 2)
 
     def _horizon_templates(self, n: int) -> dict:
         """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
@@ -501,6 +503,7 @@ class UnicycleSQP:
         t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
         if N > 1:
             t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
+            t["seg_on_rep"] = np.repeat(t["seg_on"], 2)  # per segment row (two ends)
         return t
 
     def _templates(self, prob: Problem, n: int) -> None:
@@ -518,7 +521,6 @@ class UnicycleSQP:
         self._prob, self._n = prob, n
         self._human_n = prob.human[1 : n + 1].tolist()
         self._H1 = prob.human[1:]
-        self._Hx, self._Hy = self._H1[:, 0], self._H1[:, 1]
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
@@ -530,7 +532,7 @@ class UnicycleSQP:
         q[pv] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
         bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
-        lo, up = bounds
+        lo, up = bounds[0], bounds[1]
         lo[:4] = up[:4] = (
             x0[0] + s.dt * x0[3] * np.cos(x0[2]),
             x0[1] + s.dt * x0[3] * np.sin(x0[2]),
@@ -558,13 +560,12 @@ class UnicycleSQP:
         q = self._q0.copy()
         q[: 2 * N] = -2.0 * mu * U.ravel()
         if s.objective == "2015":
-            px, py, _ = self._px_slices
-            q[px] = t["q_prox"] * pos[:, 0]
-            q[py] = t["q_prox"] * pos[:, 1]
+            # q[px], q[py] = q_prox * (px, py): both columns in one product and one write
+            q[self._state_cols].reshape(N, 4)[:, :2] = t["q_prox"][:, None] * pos
 
         vals = self._consts.copy()
         bounds = self._bounds0.copy()
-        lo, up = bounds  # views
+        lo, up = bounds[0], bounds[1]  # views (indexing: cheaper than unpacking the array)
         # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
         if N > 1:
             th, v = X[1:N, 2], X[1:N, 3]
@@ -582,10 +583,13 @@ class UnicycleSQP:
         rx, ry = rel[:, 0], rel[:, 1]
         dist = np.hypot(rx, ry)
         away = rel / np.maximum(dist, 1e-9)[:, None]
-        on = ~(dist > 1e-9)  # on the human (or NaN): the heading's direction
-        if on.any():
+        # a stage on the human (or NaN) takes the heading's direction; one reduction tells
+        # whether there is one (a NaN distance makes the minimum NaN, and the test fail)
+        if not np.minimum.reduce(dist) > 1e-9:
+            on = ~(dist > 1e-9)
             away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
-        nh = away[:, 0] * self._Hx + away[:, 1] * self._Hy
+        nh = away * H1  # the x and y products in one call, then their sum (same values)
+        nh = nh[:, 0] + nh[:, 1]
         c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
         vals[self._pair_view[self.r_safe]] = away
         r0 = self.r_safe
@@ -600,7 +604,7 @@ class UnicycleSQP:
         # obstacles: way points (6i) and segments between way points (6j)
         near = self._near
         if len(near):
-            ends = pos[self._seg_ends]  # way points, then segment starts; then segment ends
+            ends = pos.take(self._seg_ends, axis=0)  # way points, segment starts; ends
             normal, offset, gap = separation(self._near_shapes, ends[0], ends[1])
             self._tilt_behind(normal, offset, gap, pos, H1, X[1:, 2])
             need = offset + s.margin + s.backoff
@@ -610,8 +614,10 @@ class UnicycleSQP:
             lo[rows[:, c0:c1]] = need[:, c0:c1]
             # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
             if N > 1:
-                nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
-                req = np.repeat(np.where(t["seg_on"], need[:, N:], -INF), 2, axis=1)
+                # np.repeat(., 2, axis=1) of the segment columns as one take (same elements)
+                rep = self._seg_rep
+                nrm = normal.take(rep, axis=1)  # (kn, 2 (N - 1), 2)
+                req = np.where(t["seg_on_rep"], need.take(rep, axis=1), -INF)
                 # the segment's first end at stage 1 is fixed: keep what it already has
                 have = nrm[:, 0] @ pos[0]
                 req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
@@ -620,16 +626,17 @@ class UnicycleSQP:
                 lo[rows] = req
 
         if s.objective == "2015":
-            active = t["active"]
             e = dist**2 - s.comfort_distance**2
             g = 2.0 * rel
-            cst = e - np.sum(g * pos, axis=1)
+            cst = e - np.add.reduce(g * pos, axis=1)  # np.sum without its Python wrapper
             r0 = self.r_epi
             idx = self._epi_idx
             vals[idx[0]] = -g.ravel()
             vals[idx[1]] = g.ravel()
-            lo[r0 : r0 + N] = np.where(active, cst, -INF)
-            lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
+            # the active stages are 1..n: the rows of the others keep the templates' -inf
+            # (what np.where(active, cst, -INF) writes there)
+            lo[r0 : r0 + n] = cst[:n]
+            lo[r0 + N : r0 + N + n] = -cst[:n]
             return Pd, q, vals, lo, up, lambda: self._warm_start(U, X, np.abs(e))
         return Pd, q, vals, lo, up, lambda: self._warm_start(U, X)
 
@@ -679,8 +686,10 @@ class UnicycleSQP:
             if r0 >= 0
         }
         self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
+        self._state_cols = slice(self.ix, self.ix + 4 * N)  # (px, py, th, v) per stage
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
+        self._seg_rep = np.repeat(np.arange(N, 2 * N - 1), 2)  # each segment's column twice
         if self.r_epi >= 0:
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
@@ -724,28 +733,27 @@ class UnicycleSQP:
 
         numpy sums fewer than 8 numbers one after the other from 0 (its pairwise sum
         starts at 8), so these left-to-right sums give the same floats as the array code.
+        One pass over the stages adds both sums, each in stage order; ``max(a, 0.0)`` is
+        written as a comparison (the same value, -0.0 and NaN included).
         """
         s = self.s
-        d2 = []
+        y2014 = s.objective == "2014"
+        c2 = s.comfort_distance**2
+        soft = s.comfort == "soft"
+        lo_, hi_ = s.comfort_band
+        sqrt = math.sqrt
+        total = acc = 0.0
+        banded = False  # the band counts from the second stage on
         for x, h in zip(X, H, strict=True):
             rx, ry = x[0] - h[0], x[1] - h[1]
-            d2.append(rx * rx + ry * ry)
-        total = 0.0
-        if s.objective == "2014":
-            for e in d2:
-                total += e
-        else:
-            c2 = s.comfort_distance**2
-            for e in d2:
-                total += abs(e - c2)
-        band = 0.0
-        if s.comfort == "soft" and len(d2) >= 2:
-            lo_, hi_ = s.comfort_band
-            acc = 0.0
-            for e in d2[1:]:
-                d = math.sqrt(e)
-                acc += max(lo_ - d, 0.0) + max(d - hi_, 0.0)
-            band = s.comfort_penalty * acc
+            e = rx * rx + ry * ry
+            total += e if y2014 else abs(e - c2)
+            if banded:
+                d = sqrt(e)
+                below, above = lo_ - d, d - hi_
+                acc += (0.0 if below < 0.0 else below) + (0.0 if above < 0.0 else above)
+            banded = soft
+        band = s.comfort_penalty * acc if soft and len(X) >= 2 else 0.0
         return s.w_position * total, band
 
     def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:
@@ -763,11 +771,16 @@ class UnicycleSQP:
                 worst = max(worst, float(np.max(s.comfort_band[0] - d)))
                 worst = max(worst, float(np.max(d - s.comfort_band[1])))
             if self.shapes.count:
-                pts = X[2 : n + 1, :2]
-                _, _, gp = separation(self.shapes, pts)
+                # the way points 2..n, the segments 1..n-1 and the point p_1 in one call:
+                # separation treats every pair on its own and a zero-length segment [p, p]
+                # as the point p (its projection is p exactly), so the gaps are those of
+                # three calls (tests/plugins/test_mpc_exact_rewrites.py compares them)
+                P = X[:, :2]
+                a = np.concatenate([P[2 : n + 1], P[1:n], P[1:2]])
+                b = np.concatenate([P[2 : n + 1], P[2 : n + 1], P[1:2]])
+                _, _, g = separation(self.shapes, a, b)
+                gp, gs, g1 = g[:, : n - 1], g[:, n - 1 : 2 * n - 2], g[:, 2 * n - 2 :]
                 worst = max(worst, float(np.max(s.margin - gp)))
-                _, _, gs = separation(self.shapes, X[1:n, :2], X[2 : n + 1, :2])
-                _, _, g1 = separation(self.shapes, X[1:2, :2])
                 allowed = np.minimum(s.margin, g1[:, :1])  # segment 1 starts at fixed p_1
                 need = np.full_like(gs, s.margin)
                 need[:, :1] = allowed
