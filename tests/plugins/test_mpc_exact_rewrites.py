@@ -1,8 +1,10 @@
 """The MPC's rewritten hot paths against the code they replace: identical results, bit for bit.
 
-``separation``'s closed forms, ``human_reference``, ``rollout``, the greedy planner and the
-yield layer's check were rewritten for fewer numpy calls (fused x/y products, both sector
-edges at once, work shared by the bisection's checks, scalar clips as numpy computes them).
+``separation``'s closed forms, ``human_reference``, ``rollout``, the greedy planner, the
+yield layer's check and the SQP's checks (``violation``'s one separation call, the merit's
+row violation and stage costs) were rewritten for fewer numpy calls (fused x/y products,
+both sector edges at once, work shared by the bisection's checks, scalar clips as numpy
+computes them).
 The replaced code is kept below (``plain_*``, the greedy's in :class:`PlainGreedy`) and every
 test compares the two with exact equality (``tobytes``) on random inputs and on the inputs a
 closed loop of the MPC and the greedy planner in the field produces. Their docstrings are in
@@ -577,3 +579,126 @@ def test_yield_check_and_filter_equal_the_replaced_code(seed, monkeypatch):
             m.setattr(yielding._Swept, "check", replaced)
             want = filter_control(robot, u, hazard, lim, 0.5)
         assert same(got, want)
+
+
+# ---------------------------------------------------------------- the SQP's checks
+
+
+def plain_violation(sqp_: sqp.UnicycleSQP, prob, n: int, X: np.ndarray) -> float:
+    """The replaced code (three separation calls)."""
+    s = sqp_.s
+    worst = 0.0
+    if n >= 2:
+        d = np.linalg.norm(X[2 : n + 1, :2] - prob.human[2 : n + 1], axis=1)
+        need = prob.safety_rows(s.safety_row)[2 : n + 1]
+        worst = max(worst, float(np.max(need - d)))
+        if s.comfort == "hard":
+            worst = max(worst, float(np.max(s.comfort_band[0] - d)))
+            worst = max(worst, float(np.max(d - s.comfort_band[1])))
+        if sqp_.shapes.count:
+            pts = X[2 : n + 1, :2]
+            _, _, gp = separation(sqp_.shapes, pts)
+            worst = max(worst, float(np.max(s.margin - gp)))
+            _, _, gs = separation(sqp_.shapes, X[1:n, :2], X[2 : n + 1, :2])
+            _, _, g1 = separation(sqp_.shapes, X[1:2, :2])
+            allowed = np.minimum(s.margin, g1[:, :1])
+            need = np.full_like(gs, s.margin)
+            need[:, :1] = allowed
+            worst = max(worst, float(np.max(need - gs)))
+    return worst
+
+
+def plain_row_violation(sqp_: sqp.UnicycleSQP, X: np.ndarray) -> np.ndarray:
+    """The replaced code (the two coefficients as separate rows)."""
+    a0, a1 = sqp_._chk_a[0], sqp_._chk_a[1]
+    x = X.ravel()[sqp_._chk_x]
+    Ax = a0 * x[0] + a1 * x[1]
+    v = np.maximum(sqp_._chk_lo - Ax, 0.0)
+    if sqp_._chk_up is not None:
+        v += np.maximum(Ax - sqp_._chk_up, 0.0)
+    return v
+
+
+def plain_stage_costs(s, X: list, H: list) -> tuple[float, float]:
+    """The replaced code (a list of squared distances, then one loop per sum)."""
+    d2 = []
+    for x, h in zip(X, H, strict=True):
+        rx, ry = x[0] - h[0], x[1] - h[1]
+        d2.append(rx * rx + ry * ry)
+    total = 0.0
+    if s.objective == "2014":
+        for e in d2:
+            total += e
+    else:
+        c2 = s.comfort_distance**2
+        for e in d2:
+            total += abs(e - c2)
+    band = 0.0
+    if s.comfort == "soft" and len(d2) >= 2:
+        lo_, hi_ = s.comfort_band
+        acc = 0.0
+        for e in d2[1:]:
+            d = math.sqrt(e)
+            acc += max(lo_ - d, 0.0) + max(d - hi_, 0.0)
+        band = s.comfort_penalty * acc
+    return s.w_position * total, band
+
+
+def _sqp_iterates(objective, comfort, obstacles, seed, count=60):
+    """An SQP on ``obstacles`` and roll-outs of random controls from states near them, with
+    the QP values (and so the checked rows) built at each."""
+    kw = {} if comfort is None else {"comfort": comfort}
+    mpc = MPCPlanner(objective=objective, horizon=6, **kw)
+    w = World("unicycle", 0.05, np.array([[-100.0, 100.0], [-100.0, 100.0]]), (), obstacles, {})
+    mpc.reset(rng=np.random.default_rng(0), participant=Participant(0), world=w)
+    rng = np.random.default_rng(seed)
+    centres = [getattr(o, "center", None) for o in obstacles]
+    centres = [c for c in centres if c is not None] or [np.zeros(2)]
+    for _ in range(count):
+        c = centres[rng.integers(len(centres))]
+        p = c + rng.normal(scale=rng.choice([2.0, 6.0, 20.0]), size=2)
+        robot = np.array([*p, rng.uniform(-np.pi, np.pi), rng.uniform(0.0, 2.0)])
+        h = p + rng.normal(scale=2.0, size=2) + np.outer(np.arange(7), rng.normal(size=2))
+        prob = mpc.problem(0.0, robot, Prediction(0.0, 0.5, mean=h[1:]), None)
+        U0 = rng.normal(scale=[1.5, 0.6], size=(6, 2))
+        yield mpc._sqp, prob, U0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_sqp_violation_merit_and_stage_costs_equal_the_replaced_code(seed):
+    rng = np.random.default_rng(seed)
+    cases = [("2014", None), ("2015", None), ("2015", "hard"), ("2014", "soft")]
+    checked = 0
+    for obstacles in _obstacle_sets(rng)[:: 2 if seed else 1]:
+        objective, comfort = cases[checked % len(cases)]
+        for sq, prob, U0 in _sqp_iterates(objective, comfort, obstacles, seed):
+            U, X, _, Xl = sq._clipped_rollout(prob.state, U0.tolist())
+            sq._near, sq._near_shapes = sq._reachable_obstacles(prob.state)
+            for n in (6, 2, 1):
+                sq._templates(prob, n)
+                _, _, A_vals, lo, up, _ = sq._values(prob, n, U, X, 1e-2)
+                sq._check_coefficients(A_vals, lo, up)
+                assert same(sq.violation(prob, n, X), plain_violation(sq, prob, n, X))
+                assert same(sq._row_violation(X), plain_row_violation(sq, X))
+                H = prob.human[1 : n + 1].tolist()
+                assert same(sq._stage_costs(Xl[1 : n + 1], H),
+                            plain_stage_costs(sq.s, Xl[1 : n + 1], H))  # fmt: skip
+                checked += 1
+    assert checked > 300
+
+
+def test_one_separation_call_equals_three():
+    # violation()'s merged call: way points as zero-length segments, beside the segments
+    rng = np.random.default_rng(7)
+    for obstacles in _obstacle_sets(rng):
+        shapes = Shapes.from_obstacles(obstacles)
+        for m in (1, 2, 5):
+            P = rng.normal(scale=rng.choice([1.0, 5.0, 30.0]), size=(m + 2, 2))
+            if m == 2:
+                P[1, 1] = 0.0  # a zero coordinate: every call takes the segments' path
+            a = np.concatenate([P[2:], P[1:-1], P[1:2]])
+            b = np.concatenate([P[2:], P[2:], P[1:2]])
+            _, _, g = separation(shapes, a, b)
+            want = (separation(shapes, P[2:])[2], separation(shapes, P[1:-1], P[2:])[2],
+                    separation(shapes, P[1:2])[2])  # fmt: skip
+            assert same((g[:, :m], g[:, m : 2 * m], g[:, 2 * m :]), want)
