@@ -35,6 +35,12 @@ except ImportError:  # numpy < 2
 
 __all__ = ["Shapes", "separation", "support"]
 
+
+def _all(x: np.ndarray) -> bool:
+    """``x.all()`` without the method's Python wrapper (the same reduction)."""
+    return np.logical_and.reduce(x, axis=None)
+
+
 TWO_PI = 2.0 * np.pi
 _N_COARSE = 32  # coarse search over the normal angle, then golden-section refinement
 _N_GOLDEN = 16
@@ -308,7 +314,7 @@ def separation(
         if len(prep.sector):
             j = prep.sector_rows
             normal[j], offset[j], gap[j], ok[j] = _closed_form(prep, a, b)
-    if not ok.all():
+    if not _all(ok):
         j = np.flatnonzero(~ok.all(axis=1))  # obstacles with a pair left to search
         n2, o2, g2 = _search(shapes.take(j), a, b)
         bad = ~ok[j]
@@ -329,14 +335,14 @@ def _ball_form(center: np.ndarray, radius: np.ndarray, a: np.ndarray, b: np.ndar
     for a zero-length segment when no coordinate is zero (``a + 0 t`` is ``a``).
     """
     c = center[:, None, :]
-    points = b is a and (a != 0.0).all()
+    points = b is a and _all(a != 0.0)
     q = a[None] if points else _proj(c, a[None], b[None])
     rel = q - c
     sq = rel * rel
     d = np.add(sq[..., 0], sq[..., 1])
     np.sqrt(d, out=d)
     ok = d > 1e-9
-    if ok.all():  # no pair on a centre: the masks select nothing
+    if _all(ok):  # no pair on a centre: the masks select nothing
         normal = rel / d[..., None]
     else:
         normal = rel / np.where(ok, d, 1.0)[..., None]
@@ -387,7 +393,7 @@ def _closed_form(prep: _Prepared, a: np.ndarray, b: np.ndarray):
     W = np.empty((5, ks, m, 2))
     W[0] = a
     SV = W[2:]
-    points = b is a and (a != 0.0).all()
+    points = b is a and _all(a != 0.0)
     if points:  # zero-length segments: SV = a + 0 t = a exactly (no coordinate is zero)
         W[1:] = a
     else:

@@ -405,8 +405,8 @@ class UnicycleSQP:
         coef = A_vals.take(self._chk_slots)
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
         self._chk_a = coef  # (2, rows): the first and the second entry's coefficient
-        self._chk_lo = lo[self._chk_rows]
-        self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
+        self._chk_lo = lo.take(self._chk_rows)
+        self._chk_up = up.take(self._chk_rows) if self.s.comfort == "hard" else None
 
     def _row_violation(self, X: np.ndarray) -> np.ndarray:
         """Violation of each checked distance row (as last built) by the roll-out ``X``.
@@ -569,14 +569,17 @@ class UnicycleSQP:
         # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
         if N > 1:
             th, v = X[1:N, 2], X[1:N, 3]
-            c, sn = np.cos(th), np.sin(th)
-            dtv = dt * v
-            dvc, dvs = dtv * c, dtv * sn
-            ndvc = -dvc
+            # sin and cos in one buffer, so each product below takes both rows in one call
+            # (every element the same product; (-dt) v is -(dt v) exactly)
+            T = np.empty((2, N - 1))
+            np.sin(th, out=T[0])
+            np.cos(th, out=T[1])
+            DV = T * (v * self._dt_pm)  # rows dt v sin(th), -dt v cos(th)
+            MT = T * -dt  # rows -dt sin(th), -dt cos(th)
             d0, d1, d2, d3 = self._dyn_cols
-            vals[d0], vals[d1], vals[d2], vals[d3] = -dt * c, dvs, -dt * sn, ndvc
-            bounds[:, 4 : 4 * N : 4] = dvs * th  # dt v sin(th) th (equality rows)
-            bounds[:, 5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
+            vals[d0], vals[d1], vals[d2], vals[d3] = MT[1], DV[0], MT[0], DV[1]
+            # dt v sin(th) th and -dt v cos(th) th: equality rows 4i + 4 and 4i + 5
+            bounds[:, 4 : 4 * N].reshape(2, N - 1, 4)[:, :, :2] = (DV * th).T
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
         rel = pos - H1
@@ -591,13 +594,11 @@ class UnicycleSQP:
         nh = away * H1  # the x and y products in one call, then their sum (same values)
         nh = nh[:, 0] + nh[:, 1]
         c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
-        vals[self._pair_view[self.r_safe]] = away
+        vals[self._away_slots] = away  # the safety (and band) rows' (px, py): one write
         r0 = self.r_safe
         lo[r0 + c0 : r0 + c1] = (self._safe_base + nh)[c0:c1]
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
-            vals[self._pair_view[self.r_clo]] = away
-            vals[self._pair_view[self.r_chi]] = away
             lo[self.r_clo + c0 : self.r_clo + c1] = (cmin + nh)[c0:c1]
             up[self.r_chi + c0 : self.r_chi + c1] = (cmax + nh)[c0:c1]
 
@@ -679,12 +680,13 @@ class UnicycleSQP:
         if len(self.dyn_lin):
             self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
             self._dyn_cols = tuple(_as_slice(c) for c in self._dyn_idx.T)
+        self._dt_pm = np.array([[self.s.dt], [-self.s.dt]])
         N = self.s.horizon
-        self._pair_view = {
-            r0: self._pair_slots[r0 : r0 + N]
-            for r0 in (self.r_safe, self.r_clo, self.r_chi)
-            if r0 >= 0
-        }
+        # (px, py) slots of the safety and band rows, (blocks, N, 2): ``away`` broadcasts
+        self._away_slots = np.stack(
+            [self._pair_slots[r0 : r0 + N] for r0 in (self.r_safe, self.r_clo, self.r_chi)
+             if r0 >= 0]
+        )  # fmt: skip
         self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
         self._state_cols = slice(self.ix, self.ix + 4 * N)  # (px, py, th, v) per stage
         i = np.arange(N)
