@@ -11,6 +11,11 @@ import numpy as np
 
 from hristudy.core.types import Estimate, Prediction
 
+try:  # the function np.interp calls for real data, without its Python wrapper (same values)
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # numpy < 2
+    from numpy.core.multiarray import interp as _interp
+
 __all__ = [
     "Limits",
     "chance_margin",
@@ -193,11 +198,18 @@ def human_reference(
         Shape (horizon + 1,).
     """
     mean = np.asarray(prediction.mean, float)[:, :2]
-    times = prediction.t + prediction.dt * np.arange(1, len(mean) + 1)
+    L = len(mean)
+    # the prediction's times after one leading slot for the estimate's (np.concatenate of
+    # the two, without converting a list)
+    lead = np.empty(L + 1)
+    times = lead[1:]
+    np.multiply(prediction.dt, np.arange(1, L + 1), out=times)
+    times += prediction.t
     est = _estimate_state(estimate)
     if est is not None and estimate.t < times[0] - 1e-9:
-        times = np.concatenate([[estimate.t], times])
-        both = np.empty((len(mean) + 1, 2))  # np.vstack([est[0], mean])
+        lead[0] = estimate.t
+        times = lead
+        both = np.empty((L + 1, 2))  # np.vstack([est[0], mean])
         both[0], both[1:] = est[0], mean
         mean = both
     query = t + dt * np.arange(horizon + 1)
@@ -206,8 +218,8 @@ def human_reference(
         pos = mean[0] + (query - times[0])[:, None] * vel
     else:
         pos = np.empty((len(query), 2))  # np.column_stack of the two interpolations
-        pos[:, 0] = np.interp(query, times, mean[:, 0])
-        pos[:, 1] = np.interp(query, times, mean[:, 1])
+        pos[:, 0] = _interp(query, times, mean[:, 0], None, None)
+        pos[:, 1] = _interp(query, times, mean[:, 1], None, None)
         # query rises with dt > 0: no stage before (after) the data iff the first (last)
         # is not, and the masks below would select nothing
         inside = dt > 0.0 and query[0] >= times[0] and query[-1] <= times[-1]
