@@ -191,6 +191,7 @@ class UnicycleSQP:
         self._consts = self._constant_values()
         self._index_rows()
         self._near_cache: dict[tuple[int, ...], tuple] = {}
+        self._safe_const: np.ndarray | None = None  # safety rows' bounds without extra
         self._by_horizon: dict[int, dict] = {}
 
     def _xi(self, i: int, c: int) -> int:
@@ -362,10 +363,12 @@ class UnicycleSQP:
             rs = [sh.radius] + [
                 np.array([np.max(np.linalg.norm(v - v.mean(axis=0), axis=1))]) for v in sh.polygons
             ]
-            self._bounds = (np.concatenate(cs), np.concatenate(rs))
-        centre, radius = self._bounds
-        gap = np.hypot(centre[:, 0] - state[0], centre[:, 1] - state[1]) - radius
-        near = np.flatnonzero(gap <= reach + s.margin + s.backoff + 0.5)
+            centre = np.concatenate(cs)
+            cx, cy = np.ascontiguousarray(centre[:, 0]), np.ascontiguousarray(centre[:, 1])
+            self._bounds = (cx, cy, np.concatenate(rs))
+        cx, cy, radius = self._bounds
+        gap = np.hypot(cx - state[0], cy - state[1]) - radius
+        near = (gap <= reach + s.margin + s.backoff + 0.5).nonzero()[0]  # np.flatnonzero
         key = tuple(near.tolist())
         hit = self._near_cache.get(key)
         if hit is None:  # the sub-set's shapes and QP rows, built once per set of obstacles
@@ -524,23 +527,28 @@ class UnicycleSQP:
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
-        px, py, pv = self._px_slices
+        N = s.horizon
+        pv = self._px_slices[2]
         q = t["q"].copy()
-        if s.objective == "2014":
-            q[px] = t["q_pos"] * H[1:, 0]
-            q[py] = t["q_pos"] * H[1:, 1]
+        if s.objective == "2014":  # q[px], q[py] = q_pos * (hx, hy): one product, one write
+            q[self._state_cols].reshape(N, 4)[:, :2] = t["q_pos"][:, None] * H[1:]
         q[pv] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
         bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
-        lo, up = bounds[0], bounds[1]
-        lo[:4] = up[:4] = (
+        bounds[:, :4] = (  # both rows at once (equality rows)
             x0[0] + s.dt * x0[3] * np.cos(x0[2]),
             x0[1] + s.dt * x0[3] * np.sin(x0[2]),
             x0[2],
             x0[3],
         )
         self._bounds0 = bounds
-        self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
+        if prob.safety_extra is None:  # base + backoff at every stage: the same each problem
+            if self._safe_const is None or len(self._safe_const) != len(prob.human) - 1:
+                self._safe_const = prob.safety_rows(s.safety_row)[1:] + s.backoff
+                self._safe_const.flags.writeable = False  # shared by every problem
+            self._safe_base = self._safe_const
+        else:
+            self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
 
     def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
         """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`).
