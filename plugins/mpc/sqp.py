@@ -639,9 +639,10 @@ class UnicycleSQP:
             g = 2.0 * rel
             cst = e - np.add.reduce(g * pos, axis=1)  # np.sum without its Python wrapper
             r0 = self.r_epi
-            idx = self._epi_idx
-            vals[idx[0]] = -g.ravel()
-            vals[idx[1]] = g.ravel()
+            gg = np.empty((2, N, 2))  # -g for the rows eps_i - g.p_i, g for eps_i + g.p_i
+            np.negative(g, out=gg[0])
+            gg[1] = g
+            vals[self._epi_pairs] = gg  # one write for both blocks
             # the active stages are 1..n: the rows of the others keep the templates' -inf
             # (what np.where(active, cst, -INF) writes there)
             lo[r0 : r0 + n] = cst[:n]
@@ -704,6 +705,7 @@ class UnicycleSQP:
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
             self._epi_idx = (pair[:N].ravel(), pair[N:].ravel())
+            self._epi_pairs = pair.reshape(2, N, 2)  # (block, stage, px/py)
 
     def _obstacle_rows(self, near: np.ndarray):
         """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
