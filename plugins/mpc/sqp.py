@@ -373,8 +373,10 @@ class UnicycleSQP:
         hit = self._near_cache.get(key)
         if hit is None:  # the sub-set's shapes and QP rows, built once per set of obstacles
             shapes = self.shapes if len(near) == self.shapes.count else self.shapes.take(near)
-            hit = self._near_cache[key] = (near, shapes, self._obstacle_rows(near))
-        self._near_rows = hit[2]
+            rows = self._obstacle_rows(near)
+            both = np.concatenate([rows[0][0], rows[1][0]], axis=1)  # way points, segments
+            hit = self._near_cache[key] = (near, shapes, rows, (both, self._pair_slots[both]))
+        self._near_rows, self._near_all = hit[2], hit[3]
         return hit[0], hit[1]
 
     def _merit(
@@ -506,7 +508,8 @@ class UnicycleSQP:
         t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
         if N > 1:
             t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
-            t["seg_on_rep"] = np.repeat(t["seg_on"], 2)  # per segment row (two ends)
+        # the obstacle rows with bounds: way points of stages 2..n, then each segment's two
+        t["obs_on"] = np.concatenate([cons, np.repeat(t.get("seg_on", cons[:0]), 2)])
         return t
 
     def _templates(self, prob: Problem, n: int) -> None:
@@ -617,22 +620,20 @@ class UnicycleSQP:
             normal, offset, gap = separation(self._near_shapes, ends[0], ends[1])
             self._tilt_behind(normal, offset, gap, pos, H1, X[1:, 2])
             need = offset + s.margin + s.backoff
-            # way points (6i): rows r_obs_pt + j N + (i - 1), stages 2..n
-            rows, idx = self._near_rows[0]
-            vals[idx] = normal[:, :N]
-            lo[rows[:, c0:c1]] = need[:, c0:c1]
-            # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
+            # way points (6i), rows r_obs_pt + j N + (i - 1), then segments (6j), rows
+            # r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end: every row's normal and bound by one
+            # take (a segment's twice, one per end), written at once; rows of stages without
+            # constraints get -inf, what the templates have there
+            cols = self._obs_cols
+            nrm = normal.take(cols, axis=1)  # (kn, N + 2 (N - 1), 2)
+            req = np.where(t["obs_on"], need.take(cols, axis=1), -INF)
             if N > 1:
-                # np.repeat(., 2, axis=1) of the segment columns as one take (same elements)
-                rep = self._seg_rep
-                nrm = normal.take(rep, axis=1)  # (kn, 2 (N - 1), 2)
-                req = np.where(t["seg_on_rep"], need.take(rep, axis=1), -INF)
-                # the segment's first end at stage 1 is fixed: keep what it already has
-                have = nrm[:, 0] @ pos[0]
-                req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
-                rows, idx = self._near_rows[1]
-                vals[idx] = nrm
-                lo[rows] = req
+                # the first segment's first end at stage 1 is fixed: keep what it already has
+                have = nrm[:, N] @ pos[0]
+                req[:, N] = np.minimum(req[:, N], have - s.backoff)
+            rows, idx = self._near_all
+            vals[idx] = nrm
+            lo[rows] = req
 
         if s.objective == "2015":
             e = dist**2 - s.comfort_distance**2
@@ -700,7 +701,8 @@ class UnicycleSQP:
         self._state_cols = slice(self.ix, self.ix + 4 * N)  # (px, py, th, v) per stage
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
-        self._seg_rep = np.repeat(np.arange(N, 2 * N - 1), 2)  # each segment's column twice
+        # separation's column per obstacle row: way points, then each segment twice
+        self._obs_cols = np.concatenate([i, np.repeat(np.arange(N, 2 * N - 1), 2)])
         if self.r_epi >= 0:
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
