@@ -44,6 +44,7 @@ _MU_MIN, _MU_MAX = 1e-6, 1e4  # range of the proximal (Levenberg-Marquardt) weig
 
 _TILT = 0.2  # rad: rotation of the half-plane of an obstacle the human stands behind
 _COS_BEHIND = np.cos(np.radians(30.0))
+_NEG_COS_BEHIND = -_COS_BEHIND  # negation is exact: the value the rows computed per call
 
 
 def _support_at(shapes: Shapes, k: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -190,6 +191,7 @@ class UnicycleSQP:
         self._consts = self._constant_values()
         self._index_rows()
         self._near_cache: dict[tuple[int, ...], tuple] = {}
+        self._safe_const: np.ndarray | None = None  # safety rows' bounds without extra
         self._by_horizon: dict[int, dict] = {}
 
     def _xi(self, i: int, c: int) -> int:
@@ -233,7 +235,7 @@ class UnicycleSQP:
     def solve(self, prob: Problem, n: int, controls: np.ndarray) -> SQPResult:
         """Run SQP iterations at horizon ``n <= N`` from initial ``controls`` (N, 2)."""
         s = self.s
-        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.array(controls, float).tolist())
+        U, X, Ul, Xl = self._clipped_rollout(prob.state, np.asarray(controls, float).tolist())
         self._near, self._near_shapes = self._reachable_obstacles(prob.state)
         self._templates(prob, n)
         y = None
@@ -317,8 +319,8 @@ class UnicycleSQP:
         n = normal[:, :N]
         d = human - pos  # (N, 2) towards the human
         dist = np.sqrt(np.add.reduce(d * d, axis=-1))  # np.linalg.norm's own operations
-        into = np.add.reduce(n * d, axis=-1) < -_COS_BEHIND * dist  # within 30 deg of -n
-        if not into.any():
+        into = np.add.reduce(n * d, axis=-1) < _NEG_COS_BEHIND * dist  # within 30 deg of -n
+        if not np.logical_or.reduce(into, axis=None):  # into.any() without its wrapper
             return
         q = pos[None] - gap[:, :N, None] * n  # closest obstacle points
         side = np.sign(n[..., 0] * (human[None, :, 1] - q[..., 1])
@@ -361,16 +363,20 @@ class UnicycleSQP:
             rs = [sh.radius] + [
                 np.array([np.max(np.linalg.norm(v - v.mean(axis=0), axis=1))]) for v in sh.polygons
             ]
-            self._bounds = (np.concatenate(cs), np.concatenate(rs))
-        centre, radius = self._bounds
-        gap = np.hypot(centre[:, 0] - state[0], centre[:, 1] - state[1]) - radius
-        near = np.flatnonzero(gap <= reach + s.margin + s.backoff + 0.5)
+            centre = np.concatenate(cs)
+            cx, cy = np.ascontiguousarray(centre[:, 0]), np.ascontiguousarray(centre[:, 1])
+            self._bounds = (cx, cy, np.concatenate(rs))
+        cx, cy, radius = self._bounds
+        gap = np.hypot(cx - state[0], cy - state[1]) - radius
+        near = (gap <= reach + s.margin + s.backoff + 0.5).nonzero()[0]  # np.flatnonzero
         key = tuple(near.tolist())
         hit = self._near_cache.get(key)
         if hit is None:  # the sub-set's shapes and QP rows, built once per set of obstacles
             shapes = self.shapes if len(near) == self.shapes.count else self.shapes.take(near)
-            hit = self._near_cache[key] = (near, shapes, self._obstacle_rows(near))
-        self._near_rows = hit[2]
+            rows = self._obstacle_rows(near)
+            both = np.concatenate([rows[0][0], rows[1][0]], axis=1)  # way points, segments
+            hit = self._near_cache[key] = (near, shapes, rows, (both, self._pair_slots[both]))
+        self._near_rows, self._near_all = hit[2], hit[3]
         return hit[0], hit[1]
 
     def _merit(
@@ -401,11 +407,11 @@ class UnicycleSQP:
 
     def _check_coefficients(self, A_vals: np.ndarray, lo: np.ndarray, up: np.ndarray) -> None:
         """Coefficients and bounds of the checked distance rows as last built."""
-        coef = A_vals[self._chk_slots]
+        coef = A_vals.take(self._chk_slots)
         coef[1, : len(self._chk_sv)] = 0.0  # speed rows: one entry
-        self._chk_a0, self._chk_a1 = coef[0], coef[1]
-        self._chk_lo = lo[self._chk_rows]
-        self._chk_up = up[self._chk_rows] if self.s.comfort == "hard" else None
+        self._chk_a = coef  # (2, rows): the first and the second entry's coefficient
+        self._chk_lo = lo.take(self._chk_rows)
+        self._chk_up = up.take(self._chk_rows) if self.s.comfort == "hard" else None
 
     def _row_violation(self, X: np.ndarray) -> np.ndarray:
         """Violation of each checked distance row (as last built) by the roll-out ``X``.
@@ -414,8 +420,9 @@ class UnicycleSQP:
         ``v >= 0`` rows, plus 0): the same products and sums, in the same order, as the
         sparse product (the slack entries multiply slacks that are 0 in a roll-out).
         """
-        x = X.ravel()[self._chk_x]
-        Ax = self._chk_a0 * x[0] + self._chk_a1 * x[1]
+        ax = X.take(self._chk_x)  # the entries' roll-out values, (2, rows)
+        ax *= self._chk_a  # a0 x0 and a1 x1 in one call (the same products)
+        Ax = ax[0] + ax[1]
         v = np.maximum(self._chk_lo - Ax, 0.0)
         if self._chk_up is not None:
             v += np.maximum(Ax - self._chk_up, 0.0)
@@ -454,7 +461,7 @@ class UnicycleSQP:
             x, y = x + v * cos(th) * dt, y + v * sin(th) * dt
             th, v = th + w * dt, v + a * dt
             out.append((x, y, th, v))
-        return np.array(rows).reshape(len(rows), 2), np.array(out), rows, out
+        return np.array(rows), np.array(out), rows, out  # N >= 1 rows: shape (N, 2)
 
     def _horizon_templates(self, n: int) -> dict:
         """What the QP values of horizon ``n`` share across problems (cached per ``n``)."""
@@ -501,6 +508,8 @@ class UnicycleSQP:
         t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
         if N > 1:
             t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
+        # the obstacle rows with bounds: way points of stages 2..n, then each segment's two
+        t["obs_on"] = np.concatenate([cons, np.repeat(t.get("seg_on", cons[:0]), 2)])
         return t
 
     def _templates(self, prob: Problem, n: int) -> None:
@@ -518,27 +527,31 @@ class UnicycleSQP:
         self._prob, self._n = prob, n
         self._human_n = prob.human[1 : n + 1].tolist()
         self._H1 = prob.human[1:]
-        self._Hx, self._Hy = self._H1[:, 0], self._H1[:, 1]
         self._speed_n = prob.human_speed[1 : n + 1]
         x0 = prob.state
         H = prob.human
-        px, py, pv = self._px_slices
+        N = s.horizon
+        pv = self._px_slices[2]
         q = t["q"].copy()
-        if s.objective == "2014":
-            q[px] = t["q_pos"] * H[1:, 0]
-            q[py] = t["q_pos"] * H[1:, 1]
+        if s.objective == "2014":  # q[px], q[py] = q_pos * (hx, hy): one product, one write
+            q[self._state_cols].reshape(N, 4)[:, :2] = t["q_pos"][:, None] * H[1:]
         q[pv] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
         bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
-        lo, up = bounds
-        lo[:4] = up[:4] = (
+        bounds[:, :4] = (  # both rows at once (equality rows)
             x0[0] + s.dt * x0[3] * np.cos(x0[2]),
             x0[1] + s.dt * x0[3] * np.sin(x0[2]),
             x0[2],
             x0[3],
         )
         self._bounds0 = bounds
-        self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
+        if prob.safety_extra is None:  # base + backoff at every stage: the same each problem
+            if self._safe_const is None or len(self._safe_const) != len(prob.human) - 1:
+                self._safe_const = prob.safety_rows(s.safety_row)[1:] + s.backoff
+                self._safe_const.flags.writeable = False  # shared by every problem
+            self._safe_base = self._safe_const
+        else:
+            self._safe_base = prob.safety_rows(s.safety_row)[1:] + s.backoff
 
     def _values(self, prob: Problem, n: int, U: np.ndarray, X: np.ndarray, mu: float):
         """QP values linearised at the roll-out ``X`` of ``U`` (after :meth:`_templates`).
@@ -558,78 +571,83 @@ class UnicycleSQP:
         q = self._q0.copy()
         q[: 2 * N] = -2.0 * mu * U.ravel()
         if s.objective == "2015":
-            px, py, _ = self._px_slices
-            q[px] = t["q_prox"] * pos[:, 0]
-            q[py] = t["q_prox"] * pos[:, 1]
+            # q[px], q[py] = q_prox * (px, py): both columns in one product and one write
+            q[self._state_cols].reshape(N, 4)[:, :2] = t["q_prox"][:, None] * pos
 
         vals = self._consts.copy()
         bounds = self._bounds0.copy()
-        lo, up = bounds  # views
+        lo, up = bounds[0], bounds[1]  # views (indexing: cheaper than unpacking the array)
         # dynamics (6b-6d) linearised at the roll-out, stages 1..N-1
         if N > 1:
             th, v = X[1:N, 2], X[1:N, 3]
-            c, sn = np.cos(th), np.sin(th)
-            dtv = dt * v
-            dvc, dvs = dtv * c, dtv * sn
-            ndvc = -dvc
+            # sin and cos in one buffer, so each product below takes both rows in one call
+            # (every element the same product; (-dt) v is -(dt v) exactly)
+            T = np.empty((2, N - 1))
+            np.sin(th, out=T[0])
+            np.cos(th, out=T[1])
+            DV = T * (v * self._dt_pm)  # rows dt v sin(th), -dt v cos(th)
+            MT = T * -dt  # rows -dt sin(th), -dt cos(th)
             d0, d1, d2, d3 = self._dyn_cols
-            vals[d0], vals[d1], vals[d2], vals[d3] = -dt * c, dvs, -dt * sn, ndvc
-            bounds[:, 4 : 4 * N : 4] = dvs * th  # dt v sin(th) th (equality rows)
-            bounds[:, 5 : 4 * N : 4] = ndvc * th  # -dt v cos(th) th
+            vals[d0], vals[d1], vals[d2], vals[d3] = MT[1], DV[0], MT[0], DV[1]
+            # dt v sin(th) th and -dt v cos(th) th: equality rows 4i + 4 and 4i + 5
+            bounds[:, 4 : 4 * N].reshape(2, N - 1, 4)[:, :, :2] = (DV * th).T
 
         # safety distance (6h): half-plane tangent to the circle of radius d_s around h_i
         rel = pos - H1
         rx, ry = rel[:, 0], rel[:, 1]
         dist = np.hypot(rx, ry)
         away = rel / np.maximum(dist, 1e-9)[:, None]
-        on = ~(dist > 1e-9)  # on the human (or NaN): the heading's direction
-        if on.any():
+        # a stage on the human (or NaN) takes the heading's direction; one reduction tells
+        # whether there is one (a NaN distance makes the minimum NaN, and the test fail)
+        if not np.minimum.reduce(dist) > 1e-9:
+            on = ~(dist > 1e-9)
             away[on] = np.column_stack([np.cos(X[1:, 2]), np.sin(X[1:, 2])])[on]
-        nh = away[:, 0] * self._Hx + away[:, 1] * self._Hy
+        nh = away * H1  # the x and y products in one call, then their sum (same values)
+        nh = nh[:, 0] + nh[:, 1]
         c0, c1 = 1, n  # constrained stages 2..n: indices 1..n-1
-        vals[self._pair_view[self.r_safe]] = away
+        vals[self._away_slots] = away  # the safety (and band) rows' (px, py): one write
         r0 = self.r_safe
         lo[r0 + c0 : r0 + c1] = (self._safe_base + nh)[c0:c1]
         if s.comfort != "off":
             cmin, cmax = s.comfort_band
-            vals[self._pair_view[self.r_clo]] = away
-            vals[self._pair_view[self.r_chi]] = away
             lo[self.r_clo + c0 : self.r_clo + c1] = (cmin + nh)[c0:c1]
             up[self.r_chi + c0 : self.r_chi + c1] = (cmax + nh)[c0:c1]
 
         # obstacles: way points (6i) and segments between way points (6j)
         near = self._near
         if len(near):
-            ends = pos[self._seg_ends]  # way points, then segment starts; then segment ends
+            ends = pos.take(self._seg_ends, axis=0)  # way points, segment starts; ends
             normal, offset, gap = separation(self._near_shapes, ends[0], ends[1])
             self._tilt_behind(normal, offset, gap, pos, H1, X[1:, 2])
             need = offset + s.margin + s.backoff
-            # way points (6i): rows r_obs_pt + j N + (i - 1), stages 2..n
-            rows, idx = self._near_rows[0]
-            vals[idx] = normal[:, :N]
-            lo[rows[:, c0:c1]] = need[:, c0:c1]
-            # segments (6j): rows r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end
+            # way points (6i), rows r_obs_pt + j N + (i - 1), then segments (6j), rows
+            # r_obs_seg + j 2 (N - 1) + 2 (i - 1) + end: every row's normal and bound by one
+            # take (a segment's twice, one per end), written at once; rows of stages without
+            # constraints get -inf, what the templates have there
+            cols = self._obs_cols
+            nrm = normal.take(cols, axis=1)  # (kn, N + 2 (N - 1), 2)
+            req = np.where(t["obs_on"], need.take(cols, axis=1), -INF)
             if N > 1:
-                nrm = np.repeat(normal[:, N:], 2, axis=1)  # (kn, 2 (N - 1), 2)
-                req = np.repeat(np.where(t["seg_on"], need[:, N:], -INF), 2, axis=1)
-                # the segment's first end at stage 1 is fixed: keep what it already has
-                have = nrm[:, 0] @ pos[0]
-                req[:, 0] = np.minimum(req[:, 0], have - s.backoff)
-                rows, idx = self._near_rows[1]
-                vals[idx] = nrm
-                lo[rows] = req
+                # the first segment's first end at stage 1 is fixed: keep what it already has
+                have = nrm[:, N] @ pos[0]
+                req[:, N] = np.minimum(req[:, N], have - s.backoff)
+            rows, idx = self._near_all
+            vals[idx] = nrm
+            lo[rows] = req
 
         if s.objective == "2015":
-            active = t["active"]
             e = dist**2 - s.comfort_distance**2
             g = 2.0 * rel
-            cst = e - np.sum(g * pos, axis=1)
+            cst = e - np.add.reduce(g * pos, axis=1)  # np.sum without its Python wrapper
             r0 = self.r_epi
-            idx = self._epi_idx
-            vals[idx[0]] = -g.ravel()
-            vals[idx[1]] = g.ravel()
-            lo[r0 : r0 + N] = np.where(active, cst, -INF)
-            lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
+            gg = np.empty((2, N, 2))  # -g for the rows eps_i - g.p_i, g for eps_i + g.p_i
+            np.negative(g, out=gg[0])
+            gg[1] = g
+            vals[self._epi_pairs] = gg  # one write for both blocks
+            # the active stages are 1..n: the rows of the others keep the templates' -inf
+            # (what np.where(active, cst, -INF) writes there)
+            lo[r0 : r0 + n] = cst[:n]
+            lo[r0 + N : r0 + N + n] = -cst[:n]
             return Pd, q, vals, lo, up, lambda: self._warm_start(U, X, np.abs(e))
         return Pd, q, vals, lo, up, lambda: self._warm_start(U, X)
 
@@ -672,19 +690,24 @@ class UnicycleSQP:
         if len(self.dyn_lin):
             self._dyn_idx = np.asarray(self.dyn_lin)[:, None] + np.arange(4)
             self._dyn_cols = tuple(_as_slice(c) for c in self._dyn_idx.T)
+        self._dt_pm = np.array([[self.s.dt], [-self.s.dt]])
         N = self.s.horizon
-        self._pair_view = {
-            r0: self._pair_slots[r0 : r0 + N]
-            for r0 in (self.r_safe, self.r_clo, self.r_chi)
-            if r0 >= 0
-        }
+        # (px, py) slots of the safety and band rows, (blocks, N, 2): ``away`` broadcasts
+        self._away_slots = np.stack(
+            [self._pair_slots[r0 : r0 + N] for r0 in (self.r_safe, self.r_clo, self.r_chi)
+             if r0 >= 0]
+        )  # fmt: skip
         self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
+        self._state_cols = slice(self.ix, self.ix + 4 * N)  # (px, py, th, v) per stage
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
+        # separation's column per obstacle row: way points, then each segment twice
+        self._obs_cols = np.concatenate([i, np.repeat(np.arange(N, 2 * N - 1), 2)])
         if self.r_epi >= 0:
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
             self._epi_idx = (pair[:N].ravel(), pair[N:].ravel())
+            self._epi_pairs = pair.reshape(2, N, 2)  # (block, stage, px/py)
 
     def _obstacle_rows(self, near: np.ndarray):
         """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
@@ -724,28 +747,27 @@ class UnicycleSQP:
 
         numpy sums fewer than 8 numbers one after the other from 0 (its pairwise sum
         starts at 8), so these left-to-right sums give the same floats as the array code.
+        One pass over the stages adds both sums, each in stage order; ``max(a, 0.0)`` is
+        written as a comparison (the same value, -0.0 and NaN included).
         """
         s = self.s
-        d2 = []
+        y2014 = s.objective == "2014"
+        c2 = s.comfort_distance**2
+        soft = s.comfort == "soft"
+        lo_, hi_ = s.comfort_band
+        sqrt = math.sqrt
+        total = acc = 0.0
+        banded = False  # the band counts from the second stage on
         for x, h in zip(X, H, strict=True):
             rx, ry = x[0] - h[0], x[1] - h[1]
-            d2.append(rx * rx + ry * ry)
-        total = 0.0
-        if s.objective == "2014":
-            for e in d2:
-                total += e
-        else:
-            c2 = s.comfort_distance**2
-            for e in d2:
-                total += abs(e - c2)
-        band = 0.0
-        if s.comfort == "soft" and len(d2) >= 2:
-            lo_, hi_ = s.comfort_band
-            acc = 0.0
-            for e in d2[1:]:
-                d = math.sqrt(e)
-                acc += max(lo_ - d, 0.0) + max(d - hi_, 0.0)
-            band = s.comfort_penalty * acc
+            e = rx * rx + ry * ry
+            total += e if y2014 else abs(e - c2)
+            if banded:
+                d = sqrt(e)
+                below, above = lo_ - d, d - hi_
+                acc += (0.0 if below < 0.0 else below) + (0.0 if above < 0.0 else above)
+            banded = soft
+        band = s.comfort_penalty * acc if soft and len(X) >= 2 else 0.0
         return s.w_position * total, band
 
     def violation(self, prob: Problem, n: int, X: np.ndarray) -> float:
@@ -763,11 +785,16 @@ class UnicycleSQP:
                 worst = max(worst, float(np.max(s.comfort_band[0] - d)))
                 worst = max(worst, float(np.max(d - s.comfort_band[1])))
             if self.shapes.count:
-                pts = X[2 : n + 1, :2]
-                _, _, gp = separation(self.shapes, pts)
+                # the way points 2..n, the segments 1..n-1 and the point p_1 in one call:
+                # separation treats every pair on its own and a zero-length segment [p, p]
+                # as the point p (its projection is p exactly), so the gaps are those of
+                # three calls (tests/plugins/test_mpc_exact_rewrites.py compares them)
+                P = X[:, :2]
+                a = np.concatenate([P[2 : n + 1], P[1:n], P[1:2]])
+                b = np.concatenate([P[2 : n + 1], P[2 : n + 1], P[1:2]])
+                _, _, g = separation(self.shapes, a, b)
+                gp, gs, g1 = g[:, : n - 1], g[:, n - 1 : 2 * n - 2], g[:, 2 * n - 2 :]
                 worst = max(worst, float(np.max(s.margin - gp)))
-                _, _, gs = separation(self.shapes, X[1:n, :2], X[2 : n + 1, :2])
-                _, _, g1 = separation(self.shapes, X[1:2, :2])
                 allowed = np.minimum(s.margin, g1[:, :1])  # segment 1 starts at fixed p_1
                 need = np.full_like(gs, s.margin)
                 need[:, :1] = allowed
