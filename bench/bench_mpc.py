@@ -65,7 +65,11 @@ def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None)
         return result
 
     qp.solve = counted
-    U_ref = np.zeros((N, 2))
+    # the closed loop with the SQP, then IPOPT on the same problems in the same order (its
+    # warm start is its own previous solution): each solver timed in a loop of its own, so
+    # neither runs with caches the other has just evicted (interleaved, both plans took
+    # about twice as long on the bench machine)
+    problems, actions = [], []
     for k in range(steps):
         t = k * dt
         pred = Prediction(t, dt, mean=human_at(t + dt * np.arange(1, N + 1)))
@@ -74,6 +78,11 @@ def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None)
         act = mpc.solve(t, prob)
         t_sqp.append(time.perf_counter() - t0)
         t_qp.append(mpc._sqp.qp.solve_time)
+        problems.append(prob)
+        actions.append(act)
+        robot = rollout(robot, act.u[None], dt)[1]
+    U_ref = np.zeros((N, 2))
+    for prob, act in zip(problems, actions, strict=True):
         t0 = time.perf_counter()
         U_ref, ref_cost, ok = ref.solve(prob, np.vstack([U_ref[1:], U_ref[-1:]]))
         t_ipopt.append(time.perf_counter() - t0)
@@ -83,7 +92,6 @@ def run(steps: int, objective: str, solver: str, ipopt_tol: float | None = None)
         else:
             skipped += 1
             U_ref = np.zeros((N, 2))
-        robot = rollout(robot, act.u[None], dt)[1]
     ts, ti = np.array(t_sqp[1:]) * 1e3, np.array(t_ipopt[1:]) * 1e3  # drop the set-up step
     tq = np.array(t_qp[1:]) * 1e3
     rel = np.array(rel) * 100
