@@ -770,9 +770,13 @@ def _finite(x: Any) -> bool:
 def _psd(cov: Any, n: int) -> str:
     if not isinstance(cov, np.ndarray) or cov.shape[-2:] != (n, n) or not _finite(cov):
         return f"covariance must be a finite array (..., {n}, {n})"
-    if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=1e-9 * max(1.0, np.abs(cov).max())):
+    magnitude = np.abs(cov)
+    tol = 1e-9 * max(1.0, float(magnitude.max()))
+    # np.allclose(cov, cov^T, atol=tol) on finite values, without its wrapper's overhead
+    # (these checks run on every session's first calls): |a - b| <= atol + rtol |b|
+    if not (np.abs(cov - cov.swapaxes(-1, -2)) <= tol + 1e-5 * magnitude.swapaxes(-1, -2)).all():
         return "covariance is not symmetric"
-    if np.linalg.eigvalsh(cov).min() < -1e-9 * max(1.0, np.abs(cov).max()):
+    if np.linalg.eigvalsh(cov).min() < -tol:
         return "covariance is not positive semi-definite"
     return ""
 
