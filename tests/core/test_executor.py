@@ -89,8 +89,10 @@ def test_workers_are_forked_only_while_forking_is_safe():
     if not sys.platform.startswith("linux") or "torch" in sys.modules:
         assert not fork_is_safe()
         return
-    assert threading.active_count() == 1  # pytest runs the tests in its main thread
-    assert _start_method(ExecutorConfig()) == "fork"
+    if threading.active_count() == 1:  # pytest's main thread alone (an earlier test may
+        assert _start_method(ExecutorConfig()) == "fork"  # have left a thread behind)
+    else:
+        assert not fork_is_safe()
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
     thread.start()
@@ -118,6 +120,7 @@ def test_a_run_with_a_progress_bar_starts_its_workers_before_the_bar(
     plugins = load_plugins()
     plan = resolve_study(toy_text, plugins=plugins, overrides={"participants.count": 1})
     threads_at_start = []
+    before = threading.active_count()
     real_spawn = executor._Pool._spawn
 
     def spawn(self):
@@ -128,7 +131,7 @@ def test_a_run_with_a_progress_bar_starts_its_workers_before_the_bar(
     console = Console(file=io.StringIO(), force_terminal=True)
     outcome = run_study(plan, tmp_path / "run", executor=ExecutorConfig(workers=2), console=console)
     assert outcome.ran == len(plan.sessions) and not outcome.failures
-    assert threads_at_start == [1, 1]  # both workers forked before the bar's thread
+    assert threads_at_start == [before, before]  # both started before the bar's thread
 
 
 def test_closing_the_results_before_reading_any_stops_the_workers(toy_text):
