@@ -236,12 +236,11 @@ class _Pool:
         self.expected = expected
         self.size = workers
         self.timeout = config.session_timeout
-        # Only this process holds the writing end: the workers see the reading end close
-        # when it is gone, however it ended (a fork server would keep them alive otherwise).
+        # The workers see the reading end close when this process is gone, however it
+        # ended (a fork server would keep them alive otherwise); a forked worker holds a
+        # copy of the writing end too and watches its parent instead (_exit_with_parent).
         self.lifeline, self._lifeline_w = multiprocessing.Pipe(duplex=False)
         self.preload = list(_PRELOAD)
-        self.methods: list[str] = []
-        """The start method of each worker started, in order."""
 
     def _spawn(self) -> _Worker:
         # Chosen per worker: a replacement started while a thread runs is not forked.
@@ -250,7 +249,6 @@ class _Pool:
             # Imported once in the fork server, not in every worker (never __main__); takes
             # effect when this process starts its fork server, i.e. on its first pool.
             ctx.set_forkserver_preload(self.preload)
-        self.methods.append(ctx.get_start_method())
         return _Worker(ctx, self.plugin_config, self.expected, self.lifeline)
 
     def run(self, sessions: Sequence[SessionSpec]) -> Iterator[tuple[SessionSpec, SessionResult]]:
