@@ -6,6 +6,7 @@ Speed (the simulator asks for the nearest obstacle at every step): :meth:`_Scene
 makes the same ``cpSpacePointQueryNearest`` call as pymunk's ``Space.point_query_nearest``,
 on pymunk's own cffi handles, without building the result objects (a ``Vec2d`` pair, a
 ``PointQueryInfo`` and a shape lookup: most of that call's time); the numbers are pymunk's.
+A pymunk without those private handles gets the public call, with the same numbers.
 :meth:`_Scene.hit` first tests the point against a bounding disc of every obstacle shape
 and asks pymunk only when a disc comes within reach: a point farther than the query range
 plus :data:`_DISC_MARGIN` from every disc cannot have a shape in range, so the answer
@@ -87,15 +88,18 @@ class _Scene:
     """
 
     def __init__(self, obstacles: Sequence[ObstacleSpec]) -> None:
-        from pymunk._chipmunk_cffi import ffi, lib
-
         self.space, self.owner = _static_space(obstacles)
         self.filter = pymunk.ShapeFilter(mask=1 << _OBSTACLE)
         self._discs = [_bounding_disc(shape) for shape in self.owner]
-        self._query = lib.cpSpacePointQueryNearest
-        self._cp_space = self.space._space
-        self._cp_filter = ffi.new("cpShapeFilter *", tuple(self.filter))[0]
-        self._info = ffi.new("cpPointQueryInfo *")
+        try:  # pymunk's private cffi handles (pymunk 6.6-7.x); a pymunk without them: public API
+            from pymunk._chipmunk_cffi import ffi, lib
+
+            self._query = lib.cpSpacePointQueryNearest
+            self._cp_space = self.space._space
+            self._cp_filter = ffi.new("cpShapeFilter *", tuple(self.filter))[0]
+            self._info = ffi.new("cpPointQueryInfo *")
+        except (ImportError, AttributeError):
+            self._query = None
 
     def distance(self, x: float, y: float, within: float = math.inf) -> float:
         """Distance from (x, y) to the nearest obstacle shape (negative inside one; inf when
@@ -105,12 +109,22 @@ class _Scene:
         in range only; when none is nearer than ``within`` the query is repeated unbounded.
         The nearest shape in range is the nearest of all, so the distance is the same.
         """
-        query, space, info = self._query, self._cp_space, self._info
+        query = self._query
+        if query is None:
+            return self._public_distance(x, y, within)
+        space, info = self._cp_space, self._info
         if query(space, (x, y), within, self._cp_filter, info):
             return info.distance
         if within != math.inf and query(space, (x, y), math.inf, self._cp_filter, info):
             return info.distance
         return math.inf
+
+    def _public_distance(self, x: float, y: float, within: float) -> float:
+        """:meth:`distance` through pymunk's public ``point_query_nearest``."""
+        info = self.space.point_query_nearest((x, y), within, self.filter)
+        if info is None and within != math.inf:
+            info = self.space.point_query_nearest((x, y), math.inf, self.filter)
+        return info.distance if info is not None else math.inf
 
     def hit(self, x: float, y: float, within: float) -> Any:
         """The nearest obstacle shape within ``within`` of (x, y), or None (as pymunk's

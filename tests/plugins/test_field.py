@@ -428,10 +428,17 @@ def test_skipped_pymunk_steps_change_nothing(monkeypatch, seed):
             assert np.array_equal(a.extra[k], b.extra[k]), k
 
 
-def test_scene_queries_agree_with_pymunk():
+@pytest.mark.parametrize("handles", ["private", "public"])
+def test_scene_queries_agree_with_pymunk(handles, monkeypatch):
     # independent check: pymunk's public point_query_nearest on points all over the field,
-    # inside obstacles and close to their surfaces
+    # inside obstacles and close to their surfaces; "public": a pymunk without the private
+    # cffi handles the fast path uses
+    if handles == "public":
+        import sys
+
+        monkeypatch.setitem(sys.modules, "pymunk._chipmunk_cffi", None)  # import fails
     scene = field._Scene(FieldSimulator().params.obstacles)
+    assert (scene._query is None) == (handles == "public")
     rng = np.random.default_rng(7)
     pts = np.vstack([rng.uniform(-5, 105, (3000, 2)), rng.normal([73.3, 13.3], 3.5, (500, 2))])
     pts = np.vstack([pts, rng.normal([100.0, 33.0], 20.0, (500, 2))])
