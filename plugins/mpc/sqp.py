@@ -373,10 +373,9 @@ class UnicycleSQP:
         hit = self._near_cache.get(key)
         if hit is None:  # the sub-set's shapes and QP rows, built once per set of obstacles
             shapes = self.shapes if len(near) == self.shapes.count else self.shapes.take(near)
-            rows = self._obstacle_rows(near)
-            both = np.concatenate([rows[0][0], rows[1][0]], axis=1)  # way points, segments
-            hit = self._near_cache[key] = (near, shapes, rows, (both, self._pair_slots[both]))
-        self._near_rows, self._near_all = hit[2], hit[3]
+            both = np.concatenate(self._obstacle_rows(near), axis=1)  # way points, segments
+            hit = self._near_cache[key] = (near, shapes, (both, self._pair_slots[both]))
+        self._near_all = hit[2]
         return hit[0], hit[1]
 
     def _merit(
@@ -475,7 +474,7 @@ class UnicycleSQP:
         ipx = self.ix + 4 * np.arange(N)
         w_pos = np.where(active, s.w_position, 0.0)
         w_spd = np.where(active, s.w_speed, 0.0)
-        t = {"active": active, "cons": cons, "ipx": ipx}
+        t: dict = {}
         if s.objective == "2014":
             for c in range(2):
                 Pd[ipx + c] = 2.0 * w_pos
@@ -506,10 +505,9 @@ class UnicycleSQP:
         if s.comfort == "soft":
             lo[self.r_slack : self.r_slack + N] = 0.0
         t.update(Pd=Pd, q=q, bounds=np.array([lo, up]), P={})
-        if N > 1:
-            t["seg_on"] = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
+        seg_on = np.arange(1, N) < n  # segment i joins stages i and i + 1 <= n
         # the obstacle rows with bounds: way points of stages 2..n, then each segment's two
-        t["obs_on"] = np.concatenate([cons, np.repeat(t.get("seg_on", cons[:0]), 2)])
+        t["obs_on"] = np.concatenate([cons, np.repeat(seg_on, 2)])
         return t
 
     def _templates(self, prob: Problem, n: int) -> None:
@@ -531,11 +529,10 @@ class UnicycleSQP:
         x0 = prob.state
         H = prob.human
         N = s.horizon
-        pv = self._px_slices[2]
         q = t["q"].copy()
         if s.objective == "2014":  # q[px], q[py] = q_pos * (hx, hy): one product, one write
             q[self._state_cols].reshape(N, 4)[:, :2] = t["q_pos"][:, None] * H[1:]
-        q[pv] = t["q_spd"] * prob.human_speed[1:]
+        q[self._v_cols] = t["q_spd"] * prob.human_speed[1:]
         self._q0 = q
         bounds = t["bounds"].copy()  # lower and upper bounds as one (2, m) array
         bounds[:, :4] = (  # both rows at once (equality rows)
@@ -697,7 +694,7 @@ class UnicycleSQP:
             [self._pair_slots[r0 : r0 + N] for r0 in (self.r_safe, self.r_clo, self.r_chi)
              if r0 >= 0]
         )  # fmt: skip
-        self._px_slices = tuple(_as_slice(self.ix + c + 4 * np.arange(N)) for c in (0, 1, 3))
+        self._v_cols = _as_slice(self.ix + 3 + 4 * np.arange(N))  # each stage's speed
         self._state_cols = slice(self.ix, self.ix + 4 * N)  # (px, py, th, v) per stage
         i = np.arange(N)
         self._seg_ends = np.array([np.r_[i, i[:-1]], np.r_[i, i[1:]]])  # way points + segments
@@ -706,15 +703,14 @@ class UnicycleSQP:
         if self.r_epi >= 0:
             f = first[self.r_epi : self.r_epi + 2 * N]
             pair = np.column_stack([f + 1, f + 2])
-            self._epi_idx = (pair[:N].ravel(), pair[N:].ravel())
             self._epi_pairs = pair.reshape(2, N, 2)  # (block, stage, px/py)
 
     def _obstacle_rows(self, near: np.ndarray):
-        """Row indices and (px, py) slots of the way-point and segment rows of ``near``."""
+        """Row indices of the way-point (kn, N) and segment (kn, 2 (N - 1)) rows of ``near``."""
         N = self.s.horizon
-        pt = self.r_obs_pt + near[:, None] * N + np.arange(N)  # (kn, N)
+        pt = self.r_obs_pt + near[:, None] * N + np.arange(N)
         seg = self.r_obs_seg + near[:, None] * 2 * (N - 1) + np.arange(2 * (N - 1))
-        return (pt, self._pair_slots[pt]), (seg, self._pair_slots[seg])
+        return pt, seg
 
     # -- evaluation -------------------------------------------------------------------
 

@@ -189,13 +189,15 @@ def _plain_values(sqp, prob, n, U, X, mu):
     s, N, dt, t = sqp.s, sqp.s.horizon, sqp.s.dt, sqp._t
     H = prob.human
     pos = X[1:, :2]
-    cons = t["cons"]
+    stage = np.arange(1, N + 1)
+    active = stage <= n
+    cons = active & (stage >= 2)
     Pd = t["Pd"].copy()
     Pd[: 2 * N] = 2.0 * (s.w_input + mu)
     q = sqp._q0.copy()
     q[: 2 * N] = -2.0 * mu * U.ravel()
     if s.objective == "2015":
-        ipx = t["ipx"]
+        ipx = sqp.ix + 4 * np.arange(N)
         q[ipx] = t["q_prox"] * pos[:, 0]
         q[ipx + 1] = t["q_prox"] * pos[:, 1]
     vals = sqp._consts.copy()
@@ -230,11 +232,12 @@ def _plain_values(sqp, prob, n, U, X, mu):
         normal, offset, gap = separation(sqp._near_shapes, a, b)
         tilted = _plain_tilt(sqp, normal, offset, gap, pos, H[1:], X[1:, 2])
         need = offset + s.margin + s.backoff
-        (rows, idx), (srows, sidx) = sqp._near_rows
+        rows, srows = sqp._obstacle_rows(sqp._near)
+        idx, sidx = sqp._pair_slots[rows], sqp._pair_slots[srows]
         vals[idx.reshape(-1, 2)] = normal[:, :N].reshape(-1, 2)
         lo[rows.ravel()] = np.where(cons, need[:, :N], -INF).ravel()
         nrm = np.repeat(normal[:, N:], 2, axis=1)
-        req = np.repeat(np.where(t["seg_on"], need[:, N:], -INF), 2, axis=1)
+        req = np.repeat(np.where(np.arange(1, N) < n, need[:, N:], -INF), 2, axis=1)
         req[:, 0] = np.minimum(req[:, 0], nrm[:, 0] @ pos[0] - s.backoff)
         vals[sidx.reshape(-1, 2)] = nrm.reshape(-1, 2)
         lo[srows.ravel()] = req.ravel()
@@ -246,10 +249,10 @@ def _plain_values(sqp, prob, n, U, X, mu):
         g = 2.0 * rel
         cst = e - np.sum(g * pos, axis=1)
         r0 = sqp.r_epi
-        vals[sqp._epi_idx[0]] = -g.ravel()
-        vals[sqp._epi_idx[1]] = g.ravel()
-        lo[r0 : r0 + N] = np.where(t["active"], cst, -INF)
-        lo[r0 + N : r0 + 2 * N] = np.where(t["active"], -cst, -INF)
+        vals[sqp._epi_pairs[0].ravel()] = -g.ravel()
+        vals[sqp._epi_pairs[1].ravel()] = g.ravel()
+        lo[r0 : r0 + N] = np.where(active, cst, -INF)
+        lo[r0 + N : r0 + 2 * N] = np.where(active, -cst, -INF)
         xw[sqp.i_eps : sqp.i_eps + N] = np.abs(e)
     return (Pd, q, vals, lo, up, xw), tilted
 
