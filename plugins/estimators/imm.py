@@ -197,8 +197,7 @@ class _IMMBase(Estimator):
         return self._estimate()
 
     def _predict(self, dt, M, F, Ft, Q, M_list) -> None:
-        if self._fast2 and self._m == 2 and F is not None:
-            return self._predict2(M_list, F, Ft, Q)
+        """Mixing and per-mode prediction, any number of modes (two linear: _predict2)."""
         x, P, mu = self._x, self._P, self._mu
         cbar = mu @ M  # cbar_j = sum_i p_ij mu_i
         wt = (M * mu[:, None]).T  # wt[j, i] = p_ij mu_i

@@ -299,35 +299,29 @@ class MotionModel:
 
     def _step(self, j: int, dt: float) -> tuple:
         """Mode ``j``'s ``(F, F^T, Q)`` for ``dt`` (``F`` None for a nonlinear mode), cached."""
-        key = (j, dt)
-        out = self._steps.get(key)
+        out = self._steps.get((j, dt))
         if out is None:
             mode = self.modes[j]
-            Q = mode.noise(dt, self.period, self.dim)
             F = mode.matrix(dt, self.dim) if mode.linear else None
-            for a in (F, Q):
-                if a is not None:
-                    a.flags.writeable = False  # shared by every caller
-            out = (F, None if F is None else F.T, Q)
-            if len(self._steps) >= _STEP_CACHE:
-                self._steps.clear()
-            self._steps[key] = out
+            out = self._keep((j, dt), F, mode.noise(dt, self.period, self.dim))
         return out
 
     def stacked_step(self, dt: float) -> tuple:
         """All modes' ``(F, F^T, Q)`` for ``dt``, each (m, d, d), cached; only for all-linear
         models. ``F^T`` is the transposed view of ``F``, so each mode's products see the very
         operands of :meth:`propagate` (stacked matmul is the per-mode one, bit for bit)."""
-        key = ("stacked", dt)
-        out = self._steps.get(key)
-        if out is None:
-            F, Q = self.linear_matrices(dt)
-            for a in (F, Q):
-                a.flags.writeable = False  # shared by every caller
-            out = (F, F.transpose(0, 2, 1), Q)
-            if len(self._steps) >= _STEP_CACHE:
-                self._steps.clear()
-            self._steps[key] = out
+        out = self._steps.get(("stacked", dt))
+        return out if out is not None else self._keep(("stacked", dt), *self.linear_matrices(dt))
+
+    def _keep(self, key: tuple, F: np.ndarray | None, Q: np.ndarray) -> tuple:
+        """Store ``(F, F^T, Q)`` read only (shared by every caller) in the bounded cache."""
+        for a in (F, Q):
+            if a is not None:
+                a.flags.writeable = False
+        out = (F, None if F is None else np.swapaxes(F, -1, -2), Q)
+        if len(self._steps) >= _STEP_CACHE:
+            self._steps.clear()
+        self._steps[key] = out
         return out
 
     @property
