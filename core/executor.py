@@ -397,10 +397,10 @@ def _shut_down(pool: list[_Worker | None]) -> None:
 
 def _worker_main(conn: Any, config: PluginConfig, expected: tuple[str, ...], lifeline: Any) -> None:
     """A worker: build the plugins, then run the sessions sent until told to stop."""
-    # Ctrl-C reaches the whole process group: the main process alone decides what to do.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # A forked worker inherits the main process's SIGTERM handler: a worker just ends.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # Ctrl-C reaches the whole process group: the main process alone decides what to do.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _exit_with_parent(lifeline)
     with contextlib.suppress(EOFError, OSError):  # the main process went away: just end
         _serve(conn, config, expected)

@@ -164,6 +164,7 @@ def test_a_forked_worker_ended_by_sigterm_just_ends(toy_text):
             plan.sessions, plugins, None, ExecutorConfig(workers=2, start_method="fork")
         )
         victim = results.gi_frame.f_locals["pool"][0].process
+        _wait_until_it_ignores_sigint(victim.pid)  # its own handlers are set up by then
         os.kill(victim.pid, signal.SIGTERM)
         outcomes = list(results)
     finally:
@@ -172,3 +173,20 @@ def test_a_forked_worker_ended_by_sigterm_just_ends(toy_text):
     assert len(outcomes) == len(plan.sessions)
     errors = [r.error for _, r in outcomes if r.error]
     assert all(e == "worker died: killed by SIGTERM" for e in errors)
+
+
+def _wait_until_it_ignores_sigint(pid: int, timeout: float = 30.0) -> None:
+    """Wait until process ``pid`` has set SIGINT to ignored (a worker does so right after
+    resetting SIGTERM; Linux /proc)."""
+    import signal
+    import time
+
+    deadline = time.monotonic() + timeout
+    bit = 1 << (signal.SIGINT - 1)
+    while time.monotonic() < deadline:
+        with open(f"/proc/{pid}/status") as status:
+            fields = dict(line.split(":", 1) for line in status if ":" in line)
+        if int(fields["SigIgn"], 16) & bit:
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"worker {pid} never set up its signal handlers")
